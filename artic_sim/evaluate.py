@@ -22,10 +22,22 @@ def _paired(a, b, what: str) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def _measured(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(T, C) bool: frames where both are finite. A NaN in the reference is a coil drop-out
+    (MNGU0 marks them so) and that frame is left out of that channel's measures."""
+    return np.isfinite(p) & np.isfinite(r)
+
+
 def rmse_per_channel(pred, ref) -> np.ndarray:
-    """Root-mean-square error per channel over frames, in the inputs' unit. (T, C) -> (C,)."""
+    """Root-mean-square error per channel over frames, in the inputs' unit. (T, C) -> (C,).
+    Frames where a channel is NaN (coil drop-outs) are left out of that channel; a channel
+    with no finite frame gives NaN."""
     p, r = _paired(pred, ref, "rmse")
-    return np.sqrt(np.mean((p - r) ** 2, axis=0))
+    ok = _measured(p, r)
+    sq = np.where(ok, p - r, 0.0) ** 2
+    n = ok.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, np.sqrt(sq.sum(axis=0) / np.maximum(n, 1)), np.nan)
 
 
 def rmse_cm(pred_cm, ref_cm) -> float:
@@ -34,10 +46,13 @@ def rmse_cm(pred_cm, ref_cm) -> float:
 
 
 def pearson(pred, ref) -> np.ndarray:
-    """Pearson correlation per channel over frames, (T, C) -> (C,); NaN for a constant channel."""
+    """Pearson correlation per channel over frames, (T, C) -> (C,); NaN for a constant channel.
+    Frames where a channel is NaN (coil drop-outs) are left out of that channel."""
     p, r = _paired(pred, ref, "pearson")
-    p = p - p.mean(axis=0)
-    r = r - r.mean(axis=0)
+    ok = _measured(p, r)
+    n = np.maximum(ok.sum(axis=0), 1)
+    p = np.where(ok, p - np.where(ok, p, 0.0).sum(axis=0) / n, 0.0)
+    r = np.where(ok, r - np.where(ok, r, 0.0).sum(axis=0) / n, 0.0)
     denom = np.sqrt(np.sum(p**2, axis=0) * np.sum(r**2, axis=0))
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(denom > 0, np.sum(p * r, axis=0) / np.where(denom > 0, denom, 1.0), np.nan)

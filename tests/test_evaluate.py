@@ -58,3 +58,16 @@ def test_jerk_of_a_cubic_is_its_third_derivative():
 def test_bad_shapes_are_data_errors(a, b):
     with pytest.raises(DataError):
         evaluate.rmse_cm(a, b)
+
+
+def test_rmse_and_pearson_leave_out_coil_dropouts():
+    from artic_sim.evaluate import pearson, rmse_per_channel
+
+    ref = np.array([[0.0, 1.0], [1.0, np.nan], [2.0, 3.0], [3.0, 5.0]])
+    pred = np.array([[1.0, 1.0], [1.0, 100.0], [2.0, 4.0], [5.0, 5.0]])
+    # channel 0: errors 1, 0, 0, 2 -> sqrt(5/4); channel 1: frame 1 left out, errors 0, 1, 0 -> sqrt(1/3)
+    np.testing.assert_allclose(rmse_per_channel(pred, ref), [np.sqrt(5 / 4), np.sqrt(1 / 3)], rtol=1e-12)
+    r = pearson(pred, ref)
+    np.testing.assert_allclose(r[1], np.corrcoef([1.0, 4.0, 5.0], [1.0, 3.0, 5.0])[0, 1], rtol=1e-12)
+    np.testing.assert_allclose(r[0], np.corrcoef(pred[:, 0], ref[:, 0])[0, 1], rtol=1e-12)
+    assert np.isnan(rmse_per_channel(pred, np.full_like(ref, np.nan))).all()

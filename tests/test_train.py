@@ -133,3 +133,57 @@ def test_fig5_and_table1_runners_write_csv_and_plot(data, tmp_path):
             trials = [t for t in csv.DictReader(f) if int(t["window_frames"]) == r["window_frames"]]
         assert float(r["validation_rmse_cm"]) == pytest.approx(min(float(t["validation_rmse_cm"]) for t in trials))
     assert (tmp_path / "t1" / "table1.png").is_file()
+
+
+def _with_dropouts(utts, coil_cols=(6, 7), frames=slice(30, 46)):
+    """Copies of utts with one coil (two channels) NaN over some frames: a coil drop-out as
+    MNGU0 marks it."""
+    from training.data import Utterance
+
+    out = []
+    for u in utts:
+        ema = u.ema_cm.copy()
+        ema[frames, list(coil_cols)] = np.nan
+        out.append(Utterance(u.name, u.features, ema))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["linear", "ann", "bigru"])
+def test_coil_dropouts_are_left_out_not_fatal(kind, data, tmp_path):
+    from artic_sim.evaluate import rmse_cm
+
+    train, valid = data
+    cfg = {**TINY, "kind": kind, "finetune": {**TINY["finetune"], "epochs": 3}}
+    if kind == "bigru":
+        cfg = {"kind": "bigru", "hidden_size": 8, "num_layers": 1, "seed": 0,
+               "finetune": {"epochs": 3, "batch_size": 4, "chunk_frames": 60}}
+    clean = train_on(cfg, train, valid, tmp_path / "clean", device="cpu", log=_quiet)
+    holed = train_on(cfg, _with_dropouts(train), _with_dropouts(valid), tmp_path / "holed", device="cpu",
+                     log=_quiet)
+    # 16 of 120 frames of one coil missing, plus the frames whose deltas the gap reaches:
+    # those rows leave the loss
+    from artic_sim.data.windows import with_deltas
+
+    reach = int((~np.isfinite(with_deltas(_with_dropouts(train)[0].ema_cm)).all(axis=1)).sum())
+    assert reach > 16
+    assert holed["training"]["train_frames_not_measured"] == len(train) * reach
+    assert np.isfinite(holed["metrics"]["validation"]["mean_rmse_cm"])
+    if kind != "linear":
+        assert all(np.isfinite(h["loss"]) for h in holed["training"]["history"])
+    # the model trained with holes predicts the clean validation EMA about as well
+    ref = np.concatenate([u.ema_cm for u in valid])
+    r_clean = rmse_cm(np.concatenate([load_model(tmp_path / "clean").predict_ema_cm(u.features) for u in valid]), ref)
+    r_holed = rmse_cm(np.concatenate([load_model(tmp_path / "holed").predict_ema_cm(u.features) for u in valid]), ref)
+    assert np.isfinite(r_holed) and r_holed < 1.15 * r_clean
+
+
+def test_inf_or_all_missing_ema_is_refused(data):
+    from training.data import Utterance, check_shapes
+
+    u = data[0][0]
+    bad = u.ema_cm.copy()
+    bad[3, 0] = np.inf
+    with pytest.raises(DataError, match="inf in EMA"):
+        check_shapes([Utterance(u.name, u.features, bad)])
+    with pytest.raises(DataError, match="all EMA NaN"):
+        check_shapes([Utterance(u.name, u.features, np.full_like(u.ema_cm, np.nan))])

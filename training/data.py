@@ -113,9 +113,12 @@ def window_offsets_table(n_frames: int, window_frames: int) -> np.ndarray:
 class FrameSet:
     """Normalised frames of a set of utterances, concatenated, with a window index table.
 
-    features (M, 41) float32 normalised; targets (M, 36) normalised; ema_cm (M, 12) raw;
-    gather (M, window) int64 rows of ``features`` forming each frame's window;
-    starts (U + 1,) utterance boundaries."""
+    features (M, 41) float32 normalised; targets (M, 36) normalised, 0 where not measured;
+    ema_cm (M, 12) raw (NaN where a coil dropped out); gather (M, window) int64 rows of
+    ``features`` forming each frame's window; starts (U + 1,) utterance boundaries;
+    measured (M,) bool: the frames whose 36 targets are all finite, the only ones that
+    enter a loss or a fit (a coil drop-out in MNGU0 is NaN, and the deltas spread it to
+    the neighbouring frames)."""
 
     features: torch.Tensor
     targets: torch.Tensor
@@ -123,10 +126,19 @@ class FrameSet:
     gather: torch.Tensor
     starts: np.ndarray
     window_frames: int
+    measured: torch.Tensor
 
     @property
     def n_frames(self) -> int:
         return int(self.features.shape[0])
+
+    @property
+    def n_measured(self) -> int:
+        return int(self.measured.sum())
+
+    def measured_rows(self, rows: torch.Tensor) -> torch.Tensor:
+        """The rows of ``rows`` whose targets are measured (order kept)."""
+        return rows[self.measured[rows]]
 
     def inputs(self, rows: torch.Tensor) -> torch.Tensor:
         """(B,) frame rows -> (B, window * 41) normalised context windows."""
@@ -137,21 +149,33 @@ class FrameSet:
 
     def to(self, device) -> "FrameSet":
         return FrameSet(self.features.to(device), self.targets.to(device), self.ema_cm,
-                        self.gather.to(device), self.starts, self.window_frames)
+                        self.gather.to(device), self.starts, self.window_frames, self.measured.to(device))
 
 
 def frame_set(utts: list[Utterance], in_norm, out_norm, window_frames: int) -> FrameSet:
-    """Normalise and concatenate utterances; build the window gather table."""
-    feats, targs, emas, gathers, starts = [], [], [], [], [0]
+    """Normalise and concatenate utterances; build the window gather table. Frames with a
+    non-finite target (coil drop-outs) keep their place (they are still context for their
+    neighbours' windows) but are marked not measured and their targets set to 0."""
+    feats, targs, emas, gathers, starts, measured = [], [], [], [], [0], []
     for u in utts:
         feats.append(np.asarray(in_norm.apply(u.features), dtype=np.float32))
-        targs.append(np.asarray(out_norm.apply(targets_cm(u.ema_cm)), dtype=np.float32))
+        t = np.asarray(out_norm.apply(targets_cm(u.ema_cm)), dtype=np.float32)
+        ok = np.isfinite(t).all(axis=1)
+        targs.append(np.where(ok[:, None], t, 0.0).astype(np.float32))
+        measured.append(ok)
         emas.append(u.ema_cm)
         gathers.append(window_offsets_table(u.features.shape[0], window_frames) + starts[-1])
         starts.append(starts[-1] + u.features.shape[0])
     return FrameSet(torch.from_numpy(np.concatenate(feats)), torch.from_numpy(np.concatenate(targs)),
                     np.concatenate(emas), torch.from_numpy(np.concatenate(gathers)),
-                    np.asarray(starts), window_frames)
+                    np.asarray(starts), window_frames, torch.from_numpy(np.concatenate(measured)))
+
+
+def measured_targets_cm(utts: list[Utterance]) -> np.ndarray:
+    """(N, 36) targets (cm) of the frames where all 36 are finite, over utterances: what
+    the output normaliser is fitted on."""
+    t = np.concatenate([targets_cm(u.ema_cm) for u in utts])
+    return t[np.isfinite(t).all(axis=1)]
 
 
 def check_shapes(utts: list[Utterance]) -> None:
@@ -160,9 +184,13 @@ def check_shapes(utts: list[Utterance]) -> None:
             raise DataError(f"utterance {u.name}: features shape {u.features.shape}, expected (T, {N_FEATURES})")
         if u.ema_cm.shape != (u.features.shape[0], N_EMA):
             raise DataError(f"utterance {u.name}: EMA shape {u.ema_cm.shape}, expected ({u.features.shape[0]}, {N_EMA})")
-        if not (np.isfinite(u.features).all() and np.isfinite(u.ema_cm).all()):
-            raise DataError(f"utterance {u.name}: NaN or inf in features or EMA")
+        if not np.isfinite(u.features).all():
+            raise DataError(f"utterance {u.name}: NaN or inf in features")
+        if np.isinf(u.ema_cm).any():
+            raise DataError(f"utterance {u.name}: inf in EMA (a coil drop-out must be NaN)")
+    if utts and not any(np.isfinite(targets_cm(u.ema_cm)).all(axis=1).any() for u in utts):
+        raise DataError(f"no frame with all coils measured in {len(utts)} utterances (all EMA NaN)")
 
 
-__all__ = ["Utterance", "load_split", "fit_normaliser", "targets_cm", "window_offsets_table",
-           "FrameSet", "frame_set", "check_shapes", "N_TARGET"]
+__all__ = ["Utterance", "load_split", "fit_normaliser", "targets_cm", "measured_targets_cm",
+           "window_offsets_table", "FrameSet", "frame_set", "check_shapes", "N_TARGET"]

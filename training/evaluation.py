@@ -40,7 +40,7 @@ def model_report(model: InversionModel, utts: list[Utterance]) -> dict:
 
 def ema_std_cm(utts: list[Utterance]) -> dict:
     """Per-channel standard deviation (cm) of the measured EMA and its mean over the 12."""
-    sd = np.concatenate([u.ema_cm for u in utts]).std(axis=0)
+    sd = np.nanstd(np.concatenate([u.ema_cm for u in utts]), axis=0)
     return {"per_channel": dict(zip(EMA_CHANNELS, map(float, sd))), "mean": float(sd.mean())}
 
 

@@ -25,7 +25,8 @@ import torch
 from artic_sim.conventions import EMA_CHANNELS, N_EMA, N_TARGET
 from artic_sim.errors import ArticError, DataError
 from training import networks
-from training.data import FrameSet, Utterance, check_shapes, fit_normaliser, frame_set, load_split, targets_cm
+from training.data import (FrameSet, Utterance, check_shapes, fit_normaliser, frame_set, load_split,
+                           measured_targets_cm, targets_cm)
 from training.rbm import RBM, RBMConfig
 
 DEFAULTS: dict = {
@@ -157,9 +158,12 @@ def predict_frames_norm(net, data: FrameSet, kind: str, batch: int = 4096) -> to
 
 
 def rmse_cm_static(pred_norm: torch.Tensor, data: FrameSet, out_norm) -> tuple[float, np.ndarray]:
-    """Eq. 7 mean RMSE (cm) of the statics, and the (12,) per-channel RMSE."""
+    """Eq. 7 mean RMSE (cm) of the statics, and the (12,) per-channel RMSE (coil drop-outs,
+    NaN in the EMA, left out of their channel)."""
+    from artic_sim.evaluate import rmse_per_channel
+
     pred_cm = np.asarray(out_norm.invert(pred_norm.cpu().numpy()))[:, :N_EMA]
-    per = np.sqrt(np.mean((pred_cm - data.ema_cm) ** 2, axis=0))
+    per = rmse_per_channel(pred_cm, data.ema_cm)
     return float(per.mean()), per
 
 
@@ -249,7 +253,7 @@ def finetune(cfg: dict, net: torch.nn.Module, train: FrameSet, valid: FrameSet, 
     best_state = ({k: v.to(device) for k, v in ckpt.tensors("best").items()} if best_epoch >= 0
                   else {k: v.clone() for k, v in net.state_dict().items()})
     stride = max(1, int(cfg.get("frame_stride") or 1))
-    rows_all = torch.arange(0, train.n_frames, stride, device=train.features.device)
+    rows_all = train.measured_rows(torch.arange(0, train.n_frames, stride, device=train.features.device))
     bs = int(f["batch_size"])
     t_start = time.time()
     loss_fn = torch.nn.MSELoss()
@@ -271,7 +275,8 @@ def finetune(cfg: dict, net: torch.nn.Module, train: FrameSet, valid: FrameSet, 
                 x = torch.nn.utils.rnn.pad_sequence(
                     [train.inputs(torch.arange(s, e, device=train.features.device)) for s, e in pieces], batch_first=True)
                 y = torch.nn.utils.rnn.pad_sequence([train.targets[s:e] for s, e in pieces], batch_first=True)
-                mask = (torch.arange(x.shape[1])[None, :] < lengths[:, None]).to(device)
+                measured = torch.nn.utils.rnn.pad_sequence([train.measured[s:e] for s, e in pieces], batch_first=True)
+                mask = ((torch.arange(x.shape[1])[None, :] < lengths[:, None]) & measured.cpu()).to(device)
                 pred = net(x.to(device), lengths)
                 loss = (((pred - y.to(device)) ** 2).mean(-1) * mask).sum() / mask.sum()
                 opt.zero_grad()
@@ -279,8 +284,8 @@ def finetune(cfg: dict, net: torch.nn.Module, train: FrameSet, valid: FrameSet, 
                 if f.get("grad_clip"):
                     torch.nn.utils.clip_grad_norm_(net.parameters(), float(f["grad_clip"]))
                 opt.step()
-                total += float(loss.detach()) * int(lengths.sum())
-                count += int(lengths.sum())
+                total += float(loss.detach()) * int(mask.sum())
+                count += int(mask.sum())
         else:
             order = rows_all[torch.randperm(len(rows_all), generator=gen).to(rows_all.device)]
             for s in range(0, len(order), bs):
@@ -318,7 +323,7 @@ def fit_linear(cfg: dict, net: networks.Linear, train: FrameSet, device) -> None
     xtx = torch.zeros(d + 1, d + 1, dtype=torch.float64, device=device)
     xty = torch.zeros(d + 1, N_TARGET, dtype=torch.float64, device=device)
     stride = max(1, int(cfg.get("frame_stride") or 1))
-    rows_all = torch.arange(0, train.n_frames, stride, device=train.features.device)
+    rows_all = train.measured_rows(torch.arange(0, train.n_frames, stride, device=train.features.device))
     for s in range(0, len(rows_all), 8192):
         rows = rows_all[s : s + 8192]
         x = train.inputs(rows).to(device, torch.float64)
@@ -342,12 +347,14 @@ def choose_mlpg(net, valid: FrameSet, out_norm, kind: str) -> dict:
     from artic_sim.mlpg import mlpg
 
     pred = np.asarray(out_norm.invert(predict_frames_norm(net, valid, kind).cpu().numpy()), dtype=np.float64)
+    from artic_sim.evaluate import rmse_cm
+
     ref = np.concatenate([targets_cm(valid.ema_cm[valid.utterance(i)]) for i in range(len(valid.starts) - 1)])
-    var = np.maximum(np.var(pred - ref, axis=0), 1e-10)
+    var = np.maximum(np.nanvar(pred - ref, axis=0), 1e-10)
     smooth = np.concatenate([mlpg(pred[valid.utterance(i)], var) for i in range(len(valid.starts) - 1)])
     plain = pred[:, :N_EMA]
-    r_plain = float(np.mean(np.sqrt(np.mean((plain - valid.ema_cm) ** 2, 0))))
-    r_mlpg = float(np.mean(np.sqrt(np.mean((smooth - valid.ema_cm) ** 2, 0))))
+    r_plain = rmse_cm(plain, valid.ema_cm)
+    r_mlpg = rmse_cm(smooth, valid.ema_cm)
     return {"enabled": r_mlpg < r_plain, "variance_cm2": [float(v) for v in var],
             "validation_rmse_cm": {"without": r_plain, "with": r_mlpg}}
 
@@ -396,7 +403,7 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
 
         shutil.rmtree(ckpt.dir)
     in_norm = fit_normaliser(np.concatenate([u.features for u in train_utts]))
-    out_norm = fit_normaliser(np.concatenate([targets_cm(u.ema_cm) for u in train_utts]))
+    out_norm = fit_normaliser(measured_targets_cm(train_utts))
     window = int(cfg["window_frames"])
     train = frame_set(train_utts, in_norm, out_norm, window).to(dev)
     valid = frame_set(valid_utts, in_norm, out_norm, window).to(dev)
@@ -406,8 +413,11 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     if cfg["kind"] in ("dnn", "ann"):
         networks.init_random(net, torch.Generator().manual_seed(int(cfg["seed"]) + 2), cfg.get("init", "xavier"))
     net = net.to(dev)
+    dropped = (train.n_frames - train.n_measured, valid.n_frames - valid.n_measured)
     _log(f"training {cfg['kind']} {arch} on {train.n_frames} frames ({len(train_utts)} utterances), "
-         f"validating on {valid.n_frames} frames ({len(valid_utts)}), device {dev}", log)
+         f"validating on {valid.n_frames} frames ({len(valid_utts)}), device {dev}"
+         + (f"; left out of the loss as not measured (NaN EMA or its deltas): {dropped[0]} training, "
+            f"{dropped[1]} validation frames" if any(dropped) else ""), log)
     t0 = time.time()
     result: dict = {}
     if cfg["kind"] == "linear":
@@ -430,6 +440,7 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
         "corpus": corpus or {},
         "seed": int(cfg["seed"]),
         "training": {"config": cfg, "device": str(dev), "train_frames": train.n_frames,
+                     "train_frames_not_measured": train.n_frames - train.n_measured,
                      "train_utterances": len(train_utts), "validation_utterances": len(valid_utts),
                      "seconds": train_seconds, **{k: v for k, v in result.items()}},
         "metrics": {"validation": {"mean_rmse_cm": val_rmse,
