@@ -93,6 +93,15 @@ def test_bundle_writes_default_folder_and_card(trained, tmp_path):
     card = (tmp_path / "default" / "MODEL_CARD.md").read_text()
     assert "Test split results" in card and "T1_y" in card and "artic train ..." in card
     assert not (tmp_path / "default" / "checkpoint").exists()
+    # stored as float16 (half the bytes), and the report is of the stored weights: the
+    # rounding moves predictions by far less than the models' error
+    from safetensors.numpy import load_file
+
+    stored = load_file(str(tmp_path / "default" / "model.safetensors"))
+    assert all(v.dtype == np.float16 for v in stored.values())
+    assert rep["weights_dtype"] == "float16" and "float16" in card
+    for k, eff in rep["rounding_effect_cm"].items():
+        assert 0 <= eff < 0.05 * rep["models"][k]["mean_rmse_cm"], k
 
 
 def test_partial_corpus_is_read_with_partial_flag(tmp_path):

@@ -34,10 +34,31 @@ def validation_rmse(config: dict) -> float:
     return m["with"] if config["mlpg"]["enabled"] else m["without"]
 
 
-def _copy_model(src: Path, dst: Path) -> None:
-    dst.mkdir(parents=True)
-    for name in ("config.json", "model.safetensors"):
-        shutil.copy2(src / name, dst / name)
+WEIGHTS_DTYPES = ("float16", "float32")
+
+
+def _copy_model(src: Path, dst: Path, weights_dtype: str = "float16") -> None:
+    """Copy a model folder, its weights stored as weights_dtype (float16 halves the bundle;
+    ``artic_sim.inversion.load_model`` reads any float dtype and computes in float32)."""
+    import numpy as np
+    from safetensors.numpy import load_file, save_file
+
+    if weights_dtype not in WEIGHTS_DTYPES:
+        raise ArticError(f"weights dtype {weights_dtype!r} is not one of {', '.join(WEIGHTS_DTYPES)}")
+    dst.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(src / "config.json", dst / "config.json")
+    state = load_file(str(src / "model.safetensors"))
+    save_file({k: np.ascontiguousarray(v.astype(weights_dtype)) for k, v in state.items()},
+              str(dst / "model.safetensors"))
+
+
+def rounding_effect_cm(full, stored, utts) -> float:
+    """Largest |prediction difference| (cm) over the utterances between a model's training
+    (float32) weights and its stored ones, each with its MLPG setting."""
+    import numpy as np
+
+    return float(max(np.max(np.abs(full.predict_ema_cm(u.features) - stored.predict_ema_cm(u.features)))
+                     for u in utts))
 
 
 def _table(report: dict, names: list[str]) -> str:
@@ -51,7 +72,8 @@ def _table(report: dict, names: list[str]) -> str:
     return head + "\n".join(rows) + "\n"
 
 
-def model_card(chosen: str, configs: dict, report: dict, corpus: dict, commands: str, partial: bool) -> str:
+def model_card(chosen: str, configs: dict, report: dict, corpus: dict, commands: str, partial: bool,
+               weights_dtype: str = "float32", rounding_cm: dict | None = None) -> str:
     c = configs[chosen]
     counts = {k: len(v) for k, v in c["corpus"].get("utterances_used", {}).items()}
     names = list(report["models"])
@@ -123,6 +145,11 @@ def model_card(chosen: str, configs: dict, report: dict, corpus: dict, commands:
     checks.append(f"- shipped model RMSE / mean std <= 0.2: {'yes' if m[chosen]['rmse_over_std'] <= 0.2 else 'NO'} "
                   f"({m[chosen]['rmse_over_std']:.3f})")
     lines += ["", "Targets:", ""] + checks
+    if weights_dtype != "float32":
+        lines += ["", f"Weights are stored as {weights_dtype} (rounded from the float32 training weights; inference "
+                      "computes in float32) and every figure above is of the stored weights. Largest prediction change "
+                      "on the test split from the rounding: "
+                  + ", ".join(f"{k} {v * 10:.4f} mm" for k, v in (rounding_cm or {}).items()) + "."]
     lines += ["", "`fig6_test.png`: T1, T2, UL over the first 400 test frames, measured vs every model (the paper's Fig. 6).",
               "`test_report.json`: the full report (`artic evaluate` format).", ""]
     return "\n".join(lines)
@@ -142,7 +169,7 @@ def _corpus_meta(root: Path) -> dict:
 
 
 def bundle(candidates: list[Path], ann: Path, linear: Path, corpus_dir: Path, out: Path, commands: str,
-           partial: bool = False) -> dict:
+           partial: bool = False, weights_dtype: str = "float16") -> dict:
     from artic_sim.inversion import load_model, write_json_atomic
     from training.data import check_shapes, load_split, open_training_corpus
     from training.evaluation import evaluate, plot_fig6
@@ -160,23 +187,24 @@ def bundle(candidates: list[Path], ann: Path, linear: Path, corpus_dir: Path, ou
     test = load_split(corpus, "test")
     check_shapes(test)
     order = [chosen] + [k for k in cands if k != chosen] + ["ann", "linear"]
-    report = evaluate({k: models[k] for k in order}, test)
-    report.update(split="test", corpus=str(corpus_dir), chosen=chosen)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        for name in ("config.json", "model.safetensors"):
-            shutil.copy2(paths[chosen] / name, tmp / name)
-        for k in cands:
-            if k != chosen:
-                _copy_model(paths[k], tmp / "alternatives" / k)
-        for k in ("ann", "linear"):
-            _copy_model(paths[k], tmp / "baselines" / k)
-        plot_fig6({k: models[k] for k in order}, test, tmp / "fig6_test.png")
+        where = {chosen: tmp, **{k: tmp / "alternatives" / k for k in cands if k != chosen},
+                 "ann": tmp / "baselines" / "ann", "linear": tmp / "baselines" / "linear"}
+        for k in order:
+            _copy_model(paths[k], where[k], weights_dtype)
+        stored = {k: load_model(where[k]) for k in order}
+        rounding = {k: rounding_effect_cm(models[k], stored[k], test) for k in order}
+        report = evaluate(stored, test)
+        report.update(split="test", corpus=str(corpus_dir), chosen=chosen, weights_dtype=weights_dtype,
+                      rounding_effect_cm=rounding)
+        plot_fig6(stored, test, tmp / "fig6_test.png")
         write_json_atomic(tmp / "test_report.json", report)
         meta = _corpus_meta(Path(corpus_dir))
-        (tmp / "MODEL_CARD.md").write_text(model_card(chosen, {k: configs[k] for k in order}, report, meta, commands, partial))
+        (tmp / "MODEL_CARD.md").write_text(model_card(chosen, {k: configs[k] for k in order}, report, meta, commands,
+                                                      partial, weights_dtype, rounding))
         for d in [tmp] + [p for p in tmp.rglob("*") if p.is_dir()]:
             os.chmod(d, 0o755)
         for f in (p for p in tmp.rglob("*") if p.is_file()):
@@ -204,6 +232,8 @@ def main(argv=None) -> int:
     ap.add_argument("--partial", action="store_true")
     ap.add_argument("--commands", default=None, help="a file with the training commands, quoted in the card")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--weights-dtype", default="float16", choices=WEIGHTS_DTYPES,
+                    help="storage dtype of the bundled weights (default float16: half the size; figures are of the stored weights)")
     a = ap.parse_args(argv)
     import torch
 
@@ -211,7 +241,7 @@ def main(argv=None) -> int:
     commands = Path(a.commands).read_text() if a.commands else ""
     try:
         rep = bundle([Path(c) for c in a.candidates], Path(a.ann), Path(a.linear), Path(a.corpus), Path(a.out),
-                     commands, a.partial)
+                     commands, a.partial, a.weights_dtype)
     except ArticError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
