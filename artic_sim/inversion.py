@@ -11,7 +11,9 @@ A model folder holds ``model.safetensors`` (the network's weights, float32) and
      "corpus": {...}, "seed": int, "metrics": {...}, "training": {...}}
 
 Normalisation is (x - mean) / (4 std) (``artic_sim.data.windows.Normaliser``). No training
-code lives here; the networks' architectures come from ``training.networks``.
+code lives here: the networks' architectures come from ``training.networks`` (torch, for
+training) and their forward pass at inference from ``artic_sim.numpy_networks`` (numpy), so
+loading and predicting never import torch.
 """
 
 from __future__ import annotations
@@ -49,14 +51,41 @@ def _normaliser(stats: dict, n: int, path: Path):
 
 @dataclass
 class InversionModel:
-    """A loaded inversion network with its normalisation and MLPG settings."""
+    """A loaded inversion network with its normalisation and MLPG settings.
+
+    Predictions run the numpy forward pass (``artic_sim.numpy_networks``): no torch at
+    inference. ``network`` builds the equivalent torch module on first use (training code
+    and the numpy-vs-torch reference tests; it imports torch)."""
 
     config: dict
-    network: object  # torch.nn.Module, eval mode, on CPU
+    state: dict  # {torch state_dict name: float32 array}, as stored in model.safetensors
     input_norm: object
     output_norm: object
     path: Optional[Path] = None
     mlpg_variance_cm2: Optional[np.ndarray] = field(default=None)
+    forward_network: object = field(default=None, repr=False)  # numpy_networks.Numpy*
+    _torch_network: object = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.forward_network is None:
+            from artic_sim.numpy_networks import build_numpy_network
+
+            self.forward_network = build_numpy_network(self.config["architecture"], self.state)
+
+    @property
+    def network(self):
+        """The torch module (eval mode, CPU) with these weights; imports torch."""
+        if self._torch_network is None:
+            import torch
+
+            from training.networks import build_network
+
+            net = build_network(self.config["architecture"])
+            net.load_state_dict({k: torch.from_numpy(np.array(v, dtype=np.float32))
+                                 for k, v in self.state.items()})
+            net.eval()
+            self._torch_network = net
+        return self._torch_network
 
     @property
     def kind(self) -> str:
@@ -79,21 +108,23 @@ class InversionModel:
             x = context_windows(x, self.window_frames)
         return np.ascontiguousarray(x, dtype=np.float32)
 
+    def predict_normalised(self, x: np.ndarray) -> np.ndarray:
+        """Network inputs (T, window_frames * 41) -> normalised outputs (T, 36), float64
+        (numpy forward; frame networks in chunks of 4096 frames)."""
+        if self.kind == "bigru":
+            return self.forward_network(x)
+        if len(x) == 0:
+            return np.zeros((0, int(self.config["architecture"]["n_outputs"])))
+        return np.concatenate([self.forward_network(x[s : s + _CHUNK_FRAMES])
+                               for s in range(0, x.shape[0], _CHUNK_FRAMES)])
+
     def predict_targets_cm(self, features: np.ndarray, source: PathLike = "features") -> np.ndarray:
         """(T, 41) features -> (T, 36) predicted [static | delta | delta-delta] in cm."""
-        import torch
-
         from artic_sim.features import validate_features
 
         features = validate_features(np.asarray(features), source)
-        x = torch.from_numpy(self.network_inputs(features))
-        with torch.no_grad():
-            if self.kind == "bigru":
-                y = self.network(x[None])[0]
-            else:
-                y = torch.cat([self.network(x[s : s + _CHUNK_FRAMES])
-                               for s in range(0, x.shape[0], _CHUNK_FRAMES)])
-        return np.asarray(self.output_norm.invert(y.numpy()), dtype=np.float64)
+        y = self.predict_normalised(self.network_inputs(features))
+        return np.asarray(self.output_norm.invert(y), dtype=np.float64)
 
     def predict_ema_cm(self, features: np.ndarray, use_mlpg: Optional[bool] = None,
                        source: PathLike = "features") -> np.ndarray:
@@ -133,12 +164,13 @@ def _read_config(path: Path) -> dict:
 
 def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
     """Load a model folder (None = the bundled default). ModelError names the offending file
-    when the folder is missing, the JSON is malformed, or the weights do not match it."""
-    import torch
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
+    when the folder is missing, the JSON is malformed, or the weights do not match it.
 
-    from training.networks import KINDS, build_network
+    Weights are read with safetensors' numpy loader: no torch is imported."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    from artic_sim.numpy_networks import KINDS, state_shapes
 
     root = Path(default_model_dir() if model_dir is None else model_dir)
     if not root.is_dir():
@@ -154,16 +186,15 @@ def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
                              f"outputs, expected {N_FEATURES} -> {N_TARGET}", cfg_path)
         if int(arch["n_inputs"]) != int(arch["window_frames"]) * N_FEATURES:
             raise ModelError("architecture n_inputs != window_frames * n_features", cfg_path)
-        network = build_network(arch)
+        expected = state_shapes(arch)
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"bad architecture ({exc.__class__.__name__}: {exc})", cfg_path) from None
     if not w_path.is_file():
         raise ModelError("missing model weights", w_path)
     try:
         state = load_file(str(w_path))
-    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+    except (SafetensorError, OSError, ValueError, RuntimeError, TypeError, KeyError) as exc:
         raise ModelError(f"unreadable weights ({exc})", w_path) from None
-    expected = {k: tuple(v.shape) for k, v in network.state_dict().items()}
     got = {k: tuple(v.shape) for k, v in state.items()}
     if expected != got:
         missing = sorted(set(expected) - set(got))
@@ -174,10 +205,11 @@ def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
             ("shape of " + ", ".join(f"{k} {got[k]} != {expected[k]}" for k in wrong[:3])) if wrong else "",
         ) if s)
         raise ModelError(f"weights do not match the {arch['kind']} architecture in {CONFIG_NAME}: {detail}", w_path)
-    if not all(torch.isfinite(v).all() for v in state.values()):
+    if not all(np.issubdtype(v.dtype, np.floating) for v in state.values()):
+        raise ModelError("weights are not floating point", w_path)
+    if not all(np.all(np.isfinite(v)) for v in state.values()):
         raise ModelError("weights contain NaN or inf", w_path)
-    network.load_state_dict({k: v.float() for k, v in state.items()})
-    network.eval()
+    state = {k: np.asarray(v, dtype=np.float32) for k, v in state.items()}
     in_norm = _normaliser(config["input_norm"], N_FEATURES, cfg_path)
     out_norm = _normaliser(config["output_norm"], N_TARGET, cfg_path)
     var = config.get("mlpg", {}).get("variance_cm2")
@@ -186,7 +218,7 @@ def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
         variance = np.asarray(var, dtype=np.float64)
         if variance.shape != (N_TARGET,) or not np.all(variance > 0):
             raise ModelError(f"mlpg.variance_cm2 must be {N_TARGET} positive numbers", cfg_path)
-    return InversionModel(config, network, in_norm, out_norm, root, variance)
+    return InversionModel(config, state, in_norm, out_norm, root, variance)
 
 
 def save_model(model_dir: PathLike, network, config: dict) -> Path:
