@@ -5,7 +5,7 @@ Both paths start from the same EMA (T, 12) cm and calibration (artic_sim.calibra
 - analytic: ``artic_sim.analytic`` controls (oos, zt, jaw) -> ``pose_analytic`` postures ->
   coil positions by kinematics;
 - physics: ``artic_sim.fit`` activations -> the muscle controls whose activation dynamics
-  reproduce them (:func:`muscle_controls`) -> ``artic_sim.simulate`` (MuJoCo, contacts and
+  reproduce them (``FitResult.controls``, :func:`muscle_controls`) -> ``artic_sim.simulate`` (MuJoCo, contacts and
   dynamics included) -> coil positions.
 
 Reported per path: the RMSE (mm) of each coil's midsagittal distance to its target, the
@@ -47,42 +47,11 @@ class PathResult:
 # ---------------------------------------------------------------------- muscle controls
 def muscle_controls(mj_model, activations, frame_rate_hz: float = FRAME_RATE_HZ, act_init=None) -> np.ndarray:
     """Controls (T, M) in [0, 1] whose MuJoCo muscle activation dynamics end frame k at
-    ``activations[k]`` (as far as [0, 1] controls allow).
+    ``activations[k]`` (as far as [0, 1] controls allow); frame 0 starts from ``act_init``
+    (default ``activations[0]``). See :class:`artic_sim.muscle_activation.MuscleActivation`."""
+    from artic_sim.muscle_activation import muscle_controls as controls
 
-    Frame k holds control u_k for ``1 / (frame_rate_hz * timestep)`` Euler steps of
-    MuJoCo's ``mju_muscleDynamics`` (tau = tau_act (0.5 + 1.5 a) when rising, tau_deact /
-    (0.5 + 1.5 a) when falling), starting from the activation reached at the end of frame
-    k - 1 (``act_init``, default ``activations[0]``, before frame 0). The end activation is
-    monotone in u, so u_k is found by bisection, for all muscles at once.
-    """
-    a_target = np.asarray(activations, dtype=float)
-    if a_target.ndim != 2 or a_target.shape[1] != mj_model.nu:
-        raise DataError(f"activations must have shape (T, {mj_model.nu}), got {a_target.shape}")
-    dt = float(mj_model.opt.timestep)
-    n_sub = int(round(1.0 / (frame_rate_hz * dt)))
-    tau_act = np.asarray(mj_model.actuator_dynprm[:, 0], float)
-    tau_deact = np.asarray(mj_model.actuator_dynprm[:, 1], float)
-
-    def run_frame(a0, u):
-        a = a0.copy()
-        for _ in range(n_sub):
-            boost = 0.5 + 1.5 * np.clip(a, 0.0, 1.0)
-            tau = np.where(u - a > 0, tau_act * boost, tau_deact / boost)
-            a = np.clip(a + dt * (u - a) / np.maximum(tau, 1e-15), 0.0, 1.0)
-        return a
-
-    a = np.array(a_target[0] if act_init is None else act_init, dtype=float)
-    controls = np.zeros_like(a_target)
-    for k in range(a_target.shape[0]):
-        lo, hi = np.zeros_like(a), np.ones_like(a)
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            above = run_frame(a, mid) > a_target[k]
-            hi = np.where(above, mid, hi)
-            lo = np.where(above, lo, mid)
-        controls[k] = 0.5 * (lo + hi)
-        a = run_frame(a, controls[k])
-    return controls
+    return controls(mj_model, activations, frame_rate_hz, act_init)
 
 
 # ---------------------------------------------------------------------- measures
@@ -188,7 +157,7 @@ def physics_path(model, ema_cm, calibration, **fit_options) -> PathResult:
     t0 = time.perf_counter()
     _, _, fit = fit_ema(model, ema_cm, calibration, **fit_options)
     t_fit = time.perf_counter() - t0
-    controls = muscle_controls(model.mj_model, fit.activations)
+    controls = fit.controls if fit.controls is not None else muscle_controls(model.mj_model, fit.activations)
     t1 = time.perf_counter()
     sim = simulate(model, controls, qpos_init=fit.qpos[0], act_init=fit.activations[0])
     t_sim = time.perf_counter() - t1

@@ -54,6 +54,7 @@ from scipy.linalg import lapack as _lapack
 from artic_sim.conventions import COILS
 from artic_sim.errors import DataError, FitError
 from artic_sim.kinematics import CompiledFunction
+from artic_sim.muscle_activation import MuscleActivation
 from artic_sim.statics import Statics
 
 XZ = (0, 2)  # midsagittal components of a model-frame position (x anterior, z superior)
@@ -86,6 +87,9 @@ class FitResult:
     iterations: np.ndarray  # (T,) int: solver iterations
     time_per_frame_s: np.ndarray  # (T,) s
     success: np.ndarray = field(default=None)  # (T,) bool: the solver reported success
+    # (T, M) in [0, 1]: the muscle controls (MuJoCo ctrl) whose activation dynamics end every
+    # frame at ``activations`` from ``activations[0]`` (what artic_sim.simulate should be given)
+    controls: np.ndarray = field(default=None)
     solver: str = "gn"
     unreachable_mm: float = DEFAULT_UNREACHABLE_MM
     coil_names: tuple = COILS
@@ -148,6 +152,7 @@ class ActivationFitter:
         jit: bool = True,
         dynamic: bool = True,
         frame_rate_hz: float = 200.0,
+        activation_dynamics: bool = True,
     ):
         if solver not in ("gn", "sqp", "ipopt"):
             raise FitError(f"unknown solver {solver!r} (use 'gn', 'sqp' or 'ipopt')")
@@ -203,8 +208,7 @@ class ActivationFitter:
         q1 = ca.SX.sym("q1", self.nq)
         q0_prev = ca.SX.sym("q0", self.nq)
         dyn_on = ca.SX.sym("dynamic")
-        dyn_force = ca.mtimes(ca.DM(self._dyn_c), q) - ca.mtimes(ca.DM(self._dyn_c1), q1) + ca.mtimes(ca.DM(self._dyn_c0), q0_prev)
-        g = (st.equilibrium_fn(q, a) - dyn_on * dyn_force) * ca.DM(self.g_scale)
+        g = self._balance_expression(q, a, q1, q0_prev, dyn_on)
         x = ca.vertcat(z, a)
         p = ca.vertcat(target, a_prev, smooth_weight, q1, q0_prev, dyn_on)
         nlp = {"x": x, "p": p, "f": objective, "g": g}
@@ -218,6 +222,12 @@ class ActivationFitter:
         # when the largest violation is below limit_tol, otherwise the frame goes to IPOPT
         self.w_limit = 1e4
         self.limit_tol = 5e-3
+        # contact penetration (mm) above which a Gauss-Newton iterate is not taken when the
+        # budget is spent: MuJoCo's contacts would push the simulated posture off it
+        self.contact_tol_mm = 0.1
+        # Gauss-Newton stops when an iteration lowers the cost (mm^2) by less than this
+        # fraction of (1 + cost): 1e-5 of a 1 mm^2 cost moves a coil by far under 0.01 mm
+        self.cost_rtol = 1e-5
         self.step_tol = float(step_tol)  # Gauss-Newton stops when a full step moves no activation more than this
         # Newton tolerance of the balance in the Gauss-Newton path: scaled rows are joint
         # displacements (mm for slides, rad for hinges), so 1e-7 is far below any coil effect
@@ -225,8 +235,15 @@ class ActivationFitter:
         self.eq_tol = 1e-7
         self._raw_cache = None  # ((q, a) bytes, raw balance terms) of the last evaluation, reused by the next frame
         self.n_fallbacks = 0  # frames the Gauss-Newton path handed to IPOPT
+        self._zero_q = np.zeros(self.nq)
+        # MuJoCo's muscle activation dynamics: in a dynamic frame the activations stay within
+        # what one frame's control can reach from the previous frame's (artic_sim.muscle_activation)
+        self.activation = MuscleActivation(m, frame_rate_hz)
+        self.activation_dynamics = bool(activation_dynamics)
+        self._act_lo, self._act_hi = np.zeros(self.nu), np.ones(self.nu)
         self._history = None  # (q1, q0) of the previous two frames when dynamic
-        self._dyn_scaled = None
+        self._history_args = (self._zero_q, self._zero_q, 0.0)  # (q1, q0, dynamic) for the compiled balance
+        self._history_key = b""
         self._residual_weights = w
         if solver in ("ipopt", "gn"):
             opts = {
@@ -263,7 +280,8 @@ class ActivationFitter:
         self._nlp_plugin, self._nlp_opts = ("sqpmethod" if solver == "sqp" else "ipopt"), opts
         self._solver_cache = None  # built on first use: the Gauss-Newton path rarely needs it
         q_sym, a_sym = kin.q, st.a
-        f_eq = st.equilibrium_fn(q_sym, a_sym) * ca.DM(self.g_scale)
+        q1_sym, q0_sym, dyn_sym = ca.SX.sym("q1", self.nq), ca.SX.sym("q0", self.nq), ca.SX.sym("dynamic")
+        f_eq = self._balance_expression(q_sym, a_sym, q1_sym, q0_sym, dyn_sym)
         coil_q = ca.vertcat(*[kin.site_positions_fn(q_sym)[list(XZ), s] for s in self.coil_site_ids]) * M_TO_MM
         if kin.contact_pairs:
             gap_q, gap_jac = kin.contact_distance_sx * M_TO_MM, kin.contact_jacobian_sx * M_TO_MM
@@ -272,12 +290,14 @@ class ActivationFitter:
         # the frame terms as two compiled functions: the balance (Newton needs only this) and
         # the geometry (coils and contacts, needed once per equilibrium found)
         balance = ca.Function(
-            "frame_balance", [q_sym, a_sym], [f_eq, ca.jacobian(f_eq, q_sym), ca.jacobian(f_eq, a_sym)]
+            "frame_balance_fv",
+            [q_sym, a_sym, q1_sym, q0_sym, dyn_sym],
+            [f_eq, ca.jacobian(f_eq, q_sym), ca.jacobian(f_eq, a_sym)],
         ).expand()
         geometry = ca.Function(
             "frame_geometry", [q_sym], [coil_q, ca.jacobian(coil_q, q_sym), gap_q, gap_jac]
         ).expand()
-        # balance: f (nq,), f_q (nq, nq), f_a (nq, M); geometry: coil x/z (2 n_coils,) mm,
+        # balance (q, a, q1, q0, dynamic): f (nq,), f_q (nq, nq), f_a (nq, M); geometry: coil x/z (2 n_coils,) mm,
         # d coil / dq (2 n_coils, nq), contact gaps (n_pairs,) mm (< 0: penetration), d gap / dq (n_pairs, nq)
         compiled = solver == "gn" and jit
         make = (lambda fn: CompiledFunction(fn, opt_flag=FRAME_OPT_FLAG)) if compiled else CompiledFunction.uncompiled
@@ -285,6 +305,16 @@ class ActivationFitter:
         self._geom_cache = None  # (q, geometry terms) of the last geometry evaluation
         self._lbx = np.concatenate([self.q_lo / self.q_scale, np.zeros(self.nu)])
         self._ubx = np.concatenate([self.q_hi / self.q_scale, np.ones(self.nu)])
+
+    def _balance_expression(self, q, a, q1, q0, dynamic):
+        """Scaled balance (nq, 1) SX of frame k at posture ``q`` with activations ``a``: the
+        springs, gravity and muscles (their force-velocity curve at the backward-difference
+        velocity ``(q - q1) / h``) minus damping and inertia of the implicit-Euler step from
+        the previous postures ``q1``, ``q0``; ``dynamic`` = 0 gives the static balance."""
+        h = self.frame_period_s
+        qvel = dynamic * (q - q1) / h
+        dyn_force = ca.mtimes(ca.DM(self._dyn_c), q) - ca.mtimes(ca.DM(self._dyn_c1), q1) + ca.mtimes(ca.DM(self._dyn_c0), q0)
+        return (self.statics.moving_balance_fn(q, qvel, a) - dynamic * dyn_force) * ca.DM(self.g_scale)
 
     @property
     def _solver(self):
@@ -303,10 +333,14 @@ class ActivationFitter:
         return lo, hi
 
     # ------------------------------------------------------------------ pieces
+    def _static_balance(self, qpos, act):
+        """Static (scaled) balance terms at (qpos, act): f (nq,), f_q (nq, nq), f_a (nq, M)."""
+        return self._balance(qpos, act, self._zero_q, self._zero_q, 0.0)
+
     def _terms(self, qpos, act):
         """All frame terms at (qpos, act) without the dynamic terms: f, f_q, f_a (scaled balance),
         coil x/z (2 n_coils,) mm, d coil / dq, contact gaps (n_pairs,) mm, d gap / dq."""
-        return tuple(self._balance(qpos, act)) + tuple(self._geometry(qpos))
+        return tuple(self._static_balance(qpos, act)) + tuple(self._geometry(qpos))
 
     def coil_xz_mm(self, qpos) -> np.ndarray:
         """Midsagittal coil coordinates (n_coils, 2) mm at ``qpos``."""
@@ -316,7 +350,7 @@ class ActivationFitter:
         """Activations in [0, 1] (M,) that best hold ``qpos`` in equilibrium (bounded least squares)."""
         if self.nu == 0:
             return np.zeros(0)
-        f0, _, dfda = self._balance(np.asarray(qpos, float), np.zeros(self.nu))  # scaled; f is linear in a
+        f0, _, dfda = self._static_balance(np.asarray(qpos, float), np.zeros(self.nu))  # scaled; f is linear in a
         lhs = np.vstack([dfda, 1e-6 * np.eye(self.nu)])  # tiny ridge: full rank
         rhs = np.concatenate([-f0, np.zeros(self.nu)])
         return box_least_squares(lhs, rhs, np.zeros(self.nu), np.ones(self.nu))
@@ -333,7 +367,7 @@ class ActivationFitter:
         q0 = np.clip(np.asarray(qpos_init, float), self.q_lo, self.q_hi)
         a0 = a_prev if act_init is None else np.asarray(act_init, float)
         if self.solver_name == "gn":
-            out = self._fit_frame_gn(target, a_prev, w_smooth, q0, np.clip(a0, 0.0, 1.0))
+            out = self._fit_frame_gn(target, a_prev, w_smooth, q0, np.clip(a0, self._act_lo, self._act_hi))
             if out is not None:
                 return out
             self.n_fallbacks += 1
@@ -346,13 +380,14 @@ class ActivationFitter:
             hist = np.concatenate([np.zeros(2 * self.nq), [0.0]])
         else:
             hist = np.concatenate([self._history[0], self._history[1], [1.0]])
-        sol = self._solver(
-            x0=x0, p=np.concatenate([target, a_prev, [w_smooth], hist]), lbx=self._lbx, ubx=self._ubx, lbg=0, ubg=0
-        )
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        lbx[self.nq :], ubx[self.nq :] = self._act_lo, self._act_hi
+        x0[self.nq :] = np.clip(x0[self.nq :], self._act_lo, self._act_hi)
+        sol = self._solver(x0=x0, p=np.concatenate([target, a_prev, [w_smooth], hist]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         stats = self._solver.stats()
         x = np.asarray(sol["x"]).reshape(-1)
         q = x[: self.nq] * self.q_scale
-        a = np.clip(x[self.nq :], 0.0, 1.0)
+        a = np.clip(x[self.nq :], self._act_lo, self._act_hi)
         ok = bool(stats.get("success", False))
         iters = int(stats.get("iter_count", -1))
         err = self.coil_xz_mm(q) - target.reshape(self.n_coils, 2)
@@ -380,29 +415,33 @@ class ActivationFitter:
         """Postures (nq,) of the two frames before the next one (None: a static frame)."""
         if not self.dynamic or qpos_prev is None:
             self._history = None
-            self._dyn_scaled = None
+            self._history_args = (self._zero_q, self._zero_q, 0.0)
+            self._history_key = b""
             return
-        q1 = np.asarray(qpos_prev, float)
-        q0 = q1 if qpos_prev2 is None else np.asarray(qpos_prev2, float)
+        q1 = np.array(qpos_prev, dtype=float)
+        q0 = q1.copy() if qpos_prev2 is None else np.array(qpos_prev2, dtype=float)
         self._history = (q1, q0)
-        gs = self.g_scale[:, None]
-        self._dyn_scaled = (gs * self._dyn_c, self.g_scale * (self._dyn_c1 @ q1 - self._dyn_c0 @ q0))
+        self._history_args = (q1, q0, 1.0)
+        self._history_key = q1.tobytes() + q0.tobytes()
+
+    def set_activation_range(self, act_prev=None) -> None:
+        """Bounds of the next frame's activations: what one frame of MuJoCo's activation
+        dynamics reaches from ``act_prev`` (M,) (None, or without activation dynamics: [0, 1])."""
+        if act_prev is None or not (self.dynamic and self.activation_dynamics):
+            self._act_lo, self._act_hi = np.zeros(self.nu), np.ones(self.nu)
+        else:
+            self._act_lo, self._act_hi = self.activation.reachable_range(np.asarray(act_prev, float))
 
     def _eval_balance(self, q, act):
         """Balance terms at (q, act): f (nq,), f_q (nq, nq), f_a (nq, M), scaled, with the
-        dynamic terms of :meth:`set_history` added to f and f_q."""
+        dynamic terms (and muscle velocities) of :meth:`set_history`."""
         cache = self._raw_cache
-        key = (q.tobytes(), act.tobytes())  # exact equality of the float64 arguments
+        key = (q.tobytes(), act.tobytes(), self._history_key)  # exact equality of the float64 arguments
         if cache is not None and cache[0] == key:
-            f, f_q, f_a = cache[1]
-        else:
-            f, f_q, f_a = terms = self._balance(q, act)
-            self._raw_cache = (key, terms)
-        if self._dyn_scaled is not None:
-            c, c_q = self._dyn_scaled
-            f = f - (c @ q - c_q)
-            f_q = f_q - c
-        return f, f_q, f_a
+            return cache[1]
+        terms = self._balance(q, act, *self._history_args)
+        self._raw_cache = (key, terms)
+        return terms
 
     def _eval_geometry(self, q):
         """Geometry terms at q: coil x/z (2 n_coils,) mm, d coil/dq, contact gaps (mm), d gap/dq."""
@@ -463,6 +502,7 @@ class ActivationFitter:
         0 <= a + step <= 1 (:func:`box_quadratic`).
         """
         a = a0.copy()
+        act_lo, act_hi = self._act_lo, self._act_hi
         q, ok, terms = self.equilibrium_posture(a, q0, tol=self.eq_tol)
         if not ok:
             self.last_gn_failure = "no equilibrium at the starting activations"
@@ -488,18 +528,35 @@ class ActivationFitter:
                 h += self.w_limit * (rows.T @ rows)
                 g -= self.w_limit * (rows.T @ viol[outside])
             inside = gap < 0.0  # penetrating pairs (mm)
+            gap_rows = None
             if inside.any():
-                rows = jg[inside] @ sens
+                gap_rows = jg @ sens  # d gap / d a (n_pairs, M)
+                rows = gap_rows[inside]
                 h += self.w_contact * (rows.T @ rows)
                 g -= self.w_contact * (rows.T @ gap[inside])
-            step = box_quadratic(h, g, -a, 1.0 - a)
+            step = box_quadratic(h, g, act_lo - a, act_hi - a)
             slope = -2.0 * float(g @ step)  # directional derivative of the cost
+            if self.w_contact and gap.size:
+                # pairs the step would drive into contact: their (linearised) penalty joins
+                # the model and the step is solved again, so the iterates do not zig-zag
+                # between touching and separated; the slope stays that of the true cost
+                if gap_rows is None:
+                    gap_rows = jg @ sens
+                entering = ~inside & (gap + gap_rows @ step < 0.0)
+                if entering.any():
+                    rows = gap_rows[entering]
+                    h2 = h + self.w_contact * (rows.T @ rows)
+                    g2 = g - self.w_contact * (rows.T @ gap[entering])
+                    step2 = box_quadratic(h2, g2, act_lo - a, act_hi - a)
+                    slope2 = -2.0 * float(g @ step2)
+                    if slope2 < 0.0:
+                        step, slope = step2, slope2
             if np.abs(step).max() < self.step_tol or slope > -1e-12 * (1.0 + cost):
                 converged = True
                 break
             alpha = 1.0
             while True:
-                a_new = np.minimum(np.maximum(a + alpha * step, 0.0), 1.0)
+                a_new = np.minimum(np.maximum(a + alpha * step, act_lo), act_hi)
                 # first-order predictor of the new equilibrium, then Newton
                 q_new, ok, terms_new = self.equilibrium_posture(a_new, q + sens @ (a_new - a), tol=self.eq_tol)
                 shrink = 0.5
@@ -530,13 +587,17 @@ class ActivationFitter:
             if alpha == 1.0 and (moved < self.step_tol or decrease <= 1e-12 * max(1.0, cost)):
                 converged = True  # a full step this small: the next would be smaller still
                 break
+            if decrease <= self.cost_rtol * (1.0 + cost):
+                converged = True  # crawling (e.g. along a contact): what is left is negligible
+                break
             if (
                 self.gn_budget is not None
                 and iters >= self.gn_budget
                 and np.max(np.abs(self._limit_violation(q))) <= self.limit_tol
+                and (gap.size == 0 or gap.min() >= -self.contact_tol_mm)
             ):
                 converged = True  # the budget is spent: every step taken decreased the objective
-                break  # (a posture still outside the joint ranges iterates on)
+                break  # (a posture still outside the joint ranges or in contact penetration iterates on)
         if not converged:
             self.last_gn_failure = f"not converged in {self.max_iter} iterations"
             return None
@@ -581,16 +642,20 @@ class ActivationFitter:
                 q_start, a_start = qpos[k - 1], acts[k - 1]
             if restart or k == 0:
                 self.set_history(None)  # a first frame (or a restart) is static
+                self.set_activation_range(None)
             else:
                 self.set_history(qpos[k - 1], qpos[k - 2] if k >= 2 and success[k - 2] else None)
+                self.set_activation_range(acts[k - 1])
             a, q, r, it, ok = self.fit_frame(targets[k], a_prev, q_start, a_start)
             times[k] = time.perf_counter() - t0
             acts[k], qpos[k], resid[k], iters[k], success[k] = a, q, r, it, ok
             restart = not ok
             a_prev = a if ok else a_prev
         unreachable = ~success | (resid.max(axis=1) > self.unreachable_mm)
+        controls = self.activation.controls(acts, act_init=acts[0]) if self.nu else acts.copy()
         return FitResult(
             activations=acts,
+            controls=controls,
             qpos=qpos,
             residual_mm=resid,
             unreachable=unreachable,

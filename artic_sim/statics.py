@@ -72,11 +72,30 @@ def muscle_gain_length(length_norm, lmin: float, lmax: float):
     return ca.if_else(ca.logic_or(length_norm < lmin, length_norm > lmax), 0.0, inner)
 
 
-def muscle_gain(length, lengthrange, acc0: float, prm):
-    """``mju_muscleGain`` at zero velocity (FV = 1): N per unit activation (negative = pull)."""
+def muscle_gain_velocity(velocity_norm, fvmax: float):
+    """Force-velocity curve FV (``mju_muscleGain``'s): 0 below -1 (shortening at vmax), a
+    quadratic rise to 1 at zero velocity, then a quadratic to ``fvmax`` (lengthening); C1."""
+    y = fvmax - 1.0
+    v = velocity_norm
+    return ca.if_else(
+        v <= -1.0,
+        0.0,
+        ca.if_else(v <= 0.0, (v + 1.0) * (v + 1.0), ca.if_else(v <= y, fvmax - (y - v) * (y - v) / max(_MINVAL, y), fvmax)),
+    )
+
+
+def muscle_gain(length, lengthrange, acc0: float, prm, velocity=None):
+    """``mju_muscleGain``: N per unit activation (negative = pull) at actuator ``length`` (m)
+    and ``velocity`` (m/s; None: zero velocity, FV = 1)."""
     force = _muscle_force_scale(prm, acc0)
     ln = _normalised_length(length, lengthrange, prm)
-    return -force * muscle_gain_length(ln, float(prm[4]), float(prm[5]))
+    gain = -force * muscle_gain_length(ln, float(prm[4]), float(prm[5]))
+    if velocity is None:
+        return gain
+    rng0, rng1 = float(prm[0]), float(prm[1])
+    l0 = (float(lengthrange[1]) - float(lengthrange[0])) / max(_MINVAL, rng1 - rng0)  # optimal length, m
+    v_norm = velocity / max(_MINVAL, l0 * float(prm[6]))  # in units of vmax optimal lengths per s
+    return gain * muscle_gain_velocity(v_norm, float(prm[8]))
 
 
 def muscle_bias(length, lengthrange, acc0: float, prm):
@@ -108,7 +127,8 @@ class Statics:
         q = self.kin.q
         self.nu = int(m.nu)
         self.a = ca.SX.sym("act", self.nu)
-        lengths, moments, forces = [], [], []
+        self.qvel = qvel = ca.SX.sym("qvel", self.kin.nv)
+        lengths, moments, forces, forces_moving = [], [], [], []
         for i in range(self.nu):
             gear = float(m.actuator_gear[i, 0])
             trn, obj = int(m.actuator_trntype[i]), int(m.actuator_trnid[i, 0])
@@ -119,11 +139,14 @@ class Statics:
             else:
                 raise ModelError(f"actuator {i}: only joint and tendon transmissions are supported", name)
             lengths.append(length)
-            moments.append(ca.jacobian(length, q))
+            moment = ca.jacobian(length, q)
+            moments.append(moment)
             forces.append(self._actuator_force(i, length, self.a[i], name))
+            forces_moving.append(self._actuator_force(i, length, self.a[i], name, ca.mtimes(moment, qvel)))
         self.actuator_length_sx = ca.vertcat(*lengths) if lengths else ca.SX.zeros(0, 1)
         self.actuator_moment_sx = ca.vertcat(*moments) if moments else ca.SX.zeros(0, self.kin.nv)
         self.actuator_force_sx = ca.vertcat(*forces) if forces else ca.SX.zeros(0, 1)
+        self.actuator_force_velocity_sx = ca.vertcat(*forces_moving) if forces_moving else ca.SX.zeros(0, 1)
         disable = int(m.opt.disableflags)
         self.passive_force_sx = self._passive_force(disable)
         self.gravity_force_sx = self._gravity_force(disable)
@@ -132,6 +155,10 @@ class Statics:
             f_act = ca.SX.zeros(self.kin.nv, 1)
         self.actuator_generalised_force_sx = f_act
         self.equilibrium_sx = self.passive_force_sx + self.gravity_force_sx + f_act
+        f_act_moving = ca.mtimes(self.actuator_moment_sx.T, self.actuator_force_velocity_sx)
+        if disable & _disable_bit("mjDSBL_ACTUATION"):
+            f_act_moving = ca.SX.zeros(self.kin.nv, 1)
+        self.moving_balance_sx = self.passive_force_sx + self.gravity_force_sx + f_act_moving
         a = self.a
         self.actuator_length_fn = ca.Function("actuator_length", [q], [self.actuator_length_sx])
         self.actuator_moment_fn = ca.Function("actuator_moment", [q], [self.actuator_moment_sx])
@@ -139,14 +166,22 @@ class Statics:
         self.passive_force_fn = ca.Function("passive_force", [q], [self.passive_force_sx])
         self.gravity_force_fn = ca.Function("gravity_force", [q], [self.gravity_force_sx])
         self.equilibrium_fn = ca.Function("equilibrium", [q, a], [self.equilibrium_sx], ["qpos", "act"], ["qfrc"])
+        self.actuator_force_velocity_fn = ca.Function(
+            "actuator_force_velocity", [q, qvel, a], [self.actuator_force_velocity_sx]
+        )
+        self.moving_balance_fn = ca.Function(
+            "moving_balance", [q, qvel, a], [self.moving_balance_sx], ["qpos", "qvel", "act"], ["qfrc"]
+        )
 
-    def _actuator_force(self, i: int, length, act, name):
+    def _actuator_force(self, i: int, length, act, name, velocity=None):
+        """Actuator i's force (N) at ``length`` (m), activation ``act`` and ``velocity`` (m/s,
+        None: zero; only muscle gains depend on it)."""
         m = self.mj_model
         gtype, btype = int(m.actuator_gaintype[i]), int(m.actuator_biastype[i])
         gprm, bprm = m.actuator_gainprm[i], m.actuator_biasprm[i]
         lr, acc0 = m.actuator_lengthrange[i], float(m.actuator_acc0[i])
         if gtype == _GAIN_MUSCLE:
-            gain = muscle_gain(length, lr, acc0, gprm)
+            gain = muscle_gain(length, lr, acc0, gprm, velocity)
         elif gtype in (_GAIN_FIXED, _GAIN_AFFINE):
             gain = float(gprm[0]) + (float(gprm[1]) * length if gtype == _GAIN_AFFINE else 0.0)
         else:

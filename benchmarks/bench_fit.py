@@ -48,7 +48,7 @@ def main() -> int:
     args = parser.parse_args()
 
     from artic_sim.calibrate import estimate_calibration
-    from artic_sim.compare import coil_rmse_mm, muscle_controls
+    from artic_sim.compare import coil_rmse_mm
     from artic_sim.fit import ActivationFitter, initial_postures
     from artic_sim.model import ArticulatorModel
     from artic_sim.simulate import simulate
@@ -94,7 +94,7 @@ def main() -> int:
     close = [lb for lb in ("gn", "gn-2", "gn-1") if results[lb][0].residual_mm.mean() <= gn.residual_mm.mean() + 0.01]
     fast_label = min(close, key=lambda lb: results[lb][1])  # least CPU per frame within 0.01 mm
     fast, fast_tpf = results[fast_label]
-    controls = muscle_controls(model.mj_model, fast.activations)
+    controls = fast.controls
     t0, c0 = time.perf_counter(), time.process_time()
     sim = simulate(model, controls, qpos_init=fast.qpos[0], act_init=fast.activations[0])
     sim_s = time.process_time() - c0

@@ -49,6 +49,40 @@ def test_equilibrium_force_matches_mj_forward(chain):
     assert np.any(np.asarray(st.gravity_force_fn(q)))  # gravity is part of the balance in this model
 
 
+def test_force_velocity_curve_matches_mujoco(chain):
+    """FV over shortening beyond vmax, shortening, lengthening and beyond fvmax's knee."""
+    m, _ = chain
+    for i in range(m.nu):
+        lr, acc0, gprm = m.actuator_lengthrange[i], float(m.actuator_acc0[i]), m.actuator_gainprm[i, :9].copy()
+        l0 = (lr[1] - lr[0]) / (gprm[1] - gprm[0])
+        length = lr[0] + 0.4 * (lr[1] - lr[0])
+        for vel in np.linspace(-1.5, 1.0, 101) * l0 * gprm[6]:
+            ref = mujoco.mju_muscleGain(length, vel, lr, acc0, gprm)
+            assert abs(float(muscle_gain(length, lr, acc0, gprm, vel)) - ref) < TOL_FORCE
+
+
+def test_moving_balance_matches_mj_forward(chain):
+    """Muscle forces at nonzero joint velocity (force-velocity) and the moving balance (springs,
+    gravity, muscles) against mj_forward; damping and Coriolis are left out by definition."""
+    m, st = chain
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q = rng.uniform(m.jnt_range[:, 0], m.jnt_range[:, 1])
+        v = rng.normal(0.0, 2.0, m.nv)
+        a = rng.uniform(0, 1, m.nu)
+        d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = q, 0.0, a, a
+        mujoco.mj_forward(m, d)
+        gravity = -d.qfrc_bias.copy()  # at zero velocity
+        d.qvel[:] = v
+        mujoco.mj_forward(m, d)
+        force = np.asarray(st.actuator_force_velocity_fn(q, v, a)).reshape(-1)
+        np.testing.assert_allclose(force, d.actuator_force, rtol=0, atol=TOL_FORCE)
+        assert np.abs(force - st.actuator_forces(q, a)).max() > 1e-3  # the velocity matters here
+        expected = d.qfrc_actuator + d.qfrc_spring + gravity
+        np.testing.assert_allclose(np.asarray(st.moving_balance_fn(q, v, a)).reshape(-1), expected, rtol=0, atol=TOL_FORCE)
+
+
 def test_tendon_spring_and_disabled_gravity(tmp_path):
     xml = tmp_path / "tendon_spring.xml"
     xml.write_text(
