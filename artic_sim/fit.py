@@ -4,16 +4,23 @@ For every frame k the fit solves, over the posture ``q`` (nq,) and activations `
 
     min   sum_c w_c |P_c(q) - target_c|^2_xz  (mm^2)  +  w_effort |a|^2  +  w_smooth |a - a_prev|^2
           + w_contact sum_pairs min(0, gap(q))^2  (mm^2)
-    s.t.  f(q, a) = D (q - q1) / h + M (q - 2 q1 + q0) / h^2      (dynamic, the default)
-          or f(q, a) = 0                                         (quasi-static)
-          0 <= a <= 1,       q within the joint ranges,
+    s.t.  f(q, (q - q1) / h, a) = D (q - q1) / h + M (q - 2 q1 + q0) / h^2   (dynamic, the default)
+          or f(q, 0, a) = 0                                                (quasi-static)
+          a_lo(a_prev) <= a <= a_hi(a_prev) (within [0, 1]),  q within the joint ranges,
 
 where ``P_c`` is coil site c (artic_sim.kinematics), only the midsagittal x and z
-components count, ``f`` is the static balance of artic_sim.statics (springs, gravity,
-muscles at zero velocity), ``gap`` the capsule contact distances of the CasADi mirror (a
+components count, ``f(q, qvel, a)`` is the balance of artic_sim.statics (springs, gravity,
+muscles with MuJoCo's force-velocity curve at the backward-difference velocity;
+``moving_balance_fn``), ``a_lo``/``a_hi`` what one frame of MuJoCo's muscle activation
+dynamics can reach from the previous frame's activations (controls 0 and 1;
+artic_sim.muscle_activation), ``gap`` the capsule contact distances of the CasADi mirror (a
 penalty: contact forces are not in the balance), and the dynamic form adds the joint
 damping D and the joint-space inertia M (at home) of an implicit-Euler step over one
-frame h from the two previous fitted postures q1, q0. The NLP is built once (CasADi SX,
+frame h from the two previous fitted postures q1, q0. With the force-velocity curve and
+the activation range the fitted trajectory is one MuJoCo can follow: ``FitResult.controls``
+are the controls whose activation dynamics end every frame exactly at the fitted
+activations, and simulating them (artic_sim.simulate) keeps the coils within ~0.1 mm of
+the fitted ones (tests/test_simulate_follows_fit.py). The NLP is built once (CasADi SX,
 expanded) with targets, ``a_prev`` and history as parameters, and solved per frame
 warm-started from the previous frame; the first frame, and any frame after a failed one,
 start from ``initial_qpos[k]`` (e.g. the analytic Eq. 4-6 pose) with the activations that
@@ -27,9 +34,15 @@ Solvers (``benchmarks/bench_fit.py`` compares them):
   pivoting on normal equations formed directly) with joint ranges and contacts as penalty
   rows where they are active, then a backtracking line search (quadratic interpolation).
   The frame terms are two CasADi functions compiled to C (gcc) and called through ctypes:
-  the balance (f, f_q, f_a; all Newton needs) and the geometry (coils, contacts and their
-  Jacobians; once per equilibrium found); the box QP is an active-set method in C as well
-  (pure-Python passes where no compiler is available). The last evaluation is reused when
+  the balance (f, f_q, f_a; all Newton needs, with Newton itself in C in the same library,
+  one call per equilibrium) and the geometry (coils, contacts and their Jacobians; once per
+  equilibrium found); the box QP is an active-set method in C as well (pure-Python passes
+  where no compiler is available). The compiled libraries are indexed on disk
+  (~/.cache/artic_sim/casadi) by the model, coils, frame rate and this code, so a fitter
+  is constructed in milliseconds without CasADi once they exist; :func:`cached_fitter`
+  keeps one per process. By default the Gauss-Newton iterations are capped at
+  ``DEFAULT_GN_BUDGET`` = 2 per frame, chosen by residual at equal speed (see its comment);
+  ``gn_budget=None`` iterates to convergence. The last evaluation is reused when
   the next frame starts from the same point. Frames where it fails, or whose posture leaves the joint ranges by more than
   ``limit_tol``, are re-solved by IPOPT. About 10x faster than IPOPT; the same optimum on
   reachable targets, but on poorly reachable ones IPOPT can land in a better local optimum.
@@ -65,6 +78,11 @@ M_TO_MM = 1000.0
 FRAME_OPT_FLAG = "-O1"
 _USE_COMPILED_BOX_QP = True  # box_quadratic tries the compiled active-set method first
 DEFAULT_UNREACHABLE_MM = 5.0  # mm: a coil this far off its target is outside what the model can reach
+# Gauss-Newton iterations per frame by default: chosen by residual at equal speed on the
+# bundled clip (benchmarks/bench_fit.py): capped at 2 the mean residual equals the converged
+# one (1.962 vs 1.965 mm) at ~70 % of its time; frames still outside the joint ranges or in
+# contact penetration iterate on to convergence
+DEFAULT_GN_BUDGET = 2
 
 
 def _solve(a, b):
@@ -145,7 +163,7 @@ class ActivationFitter:
         coil_weights: Optional[Sequence[float]] = None,
         solver: str = "gn",
         max_iter: int = 30,
-        gn_budget: Optional[int] = None,
+        gn_budget: Optional[int] = DEFAULT_GN_BUDGET,
         step_tol: float = 1e-3,
         unreachable_mm: float = DEFAULT_UNREACHABLE_MM,
         statics: Optional[Statics] = None,
@@ -157,11 +175,10 @@ class ActivationFitter:
         if solver not in ("gn", "sqp", "ipopt"):
             raise FitError(f"unknown solver {solver!r} (use 'gn', 'sqp' or 'ipopt')")
         self.mj_model = m = mj_model
-        self.statics = st = statics if statics is not None else Statics(m)
-        self.kin = kin = st.kin
+        self._statics = statics  # built on first use (see the statics property)
         self.coil_site_ids = [int(s) for s in coil_site_ids]
         self.n_coils = len(self.coil_site_ids)
-        self.nq, self.nu = kin.nq, st.nu
+        self.nq, self.nu = int(m.nq), int(m.nu)
         self.solver_name = solver
         self.unreachable_mm = float(unreachable_mm)
         self.coil_weights = np.ones(self.n_coils) if coil_weights is None else np.asarray(coil_weights, float)
@@ -176,24 +193,6 @@ class ActivationFitter:
         stiff[m.jnt_dofadr] = np.abs(m.jnt_stiffness)
         self.g_scale = 1.0 / np.where(stiff > 0, stiff * self.q_scale, 1.0)
 
-        z = ca.SX.sym("z", self.nq)  # scaled posture
-        a = ca.SX.sym("a", self.nu)
-        target = ca.SX.sym("target_mm", 2 * self.n_coils)
-        a_prev = ca.SX.sym("a_prev", self.nu)
-        smooth_weight = ca.SX.sym("w_smooth")  # w_smooth, or 0 on a first frame / restart
-        q = z * ca.DM(self.q_scale)
-        sites = kin.site_positions_fn(q)
-        coil_xz = ca.vertcat(*[sites[list(XZ), s] for s in self.coil_site_ids]) * M_TO_MM
-        w = np.repeat(np.sqrt(self.coil_weights), 2)
-        r = (coil_xz - target) * ca.DM(w)
-        self.w_contact = float(w_contact) if kin.contact_pairs else 0.0
-        penetration = ca.fmin(kin.contact_distances_fn(q) * M_TO_MM, 0.0) if kin.contact_pairs else ca.SX(0.0)
-        objective = (
-            ca.sumsqr(r)
-            + w_effort * ca.sumsqr(a)
-            + smooth_weight * ca.sumsqr(a - a_prev)
-            + self.w_contact * ca.sumsqr(penetration)
-        )
         # dynamics (implicit Euler over one frame, h = 1 / frame_rate_hz): the balance of frame k
         # also holds damping D (q - q1) / h and inertia M (q - 2 q1 + q0) / h^2, with q1, q0 the
         # postures of the two frames before, M the joint-space inertia at home (mj_fullM)
@@ -205,14 +204,7 @@ class ActivationFitter:
         self._dyn_c = damping / h + inertia / h**2  # (nq, nq) N s/m-ish: d(force)/dq
         self._dyn_c1 = damping / h + 2.0 * inertia / h**2  # multiplies q1
         self._dyn_c0 = inertia / h**2  # multiplies q0 (with a minus sign)
-        q1 = ca.SX.sym("q1", self.nq)
-        q0_prev = ca.SX.sym("q0", self.nq)
-        dyn_on = ca.SX.sym("dynamic")
-        g = self._balance_expression(q, a, q1, q0_prev, dyn_on)
-        x = ca.vertcat(z, a)
-        p = ca.vertcat(target, a_prev, smooth_weight, q1, q0_prev, dyn_on)
-        nlp = {"x": x, "p": p, "f": objective, "g": g}
-        self._nlp = nlp
+        self._residual_weights = np.repeat(np.sqrt(self.coil_weights), 2)
         self.w_effort, self.w_smooth = float(w_effort), float(w_smooth)
         self.max_iter = int(max_iter)
         # Gauss-Newton iterations per frame after which the (cost-decreasing) iterate is taken
@@ -233,7 +225,7 @@ class ActivationFitter:
         # displacements (mm for slides, rad for hinges), so 1e-7 is far below any coil effect
         # (the bundled clip's residuals agree with 1e-9 to 1e-4 mm; ~8 % fewer evaluations)
         self.eq_tol = 1e-7
-        self._raw_cache = None  # ((q, a) bytes, raw balance terms) of the last evaluation, reused by the next frame
+        self._raw_cache = None  # ((q, a, history) bytes, balance terms) of the last evaluation
         self.n_fallbacks = 0  # frames the Gauss-Newton path handed to IPOPT
         self._zero_q = np.zeros(self.nq)
         # MuJoCo's muscle activation dynamics: in a dynamic frame the activations stay within
@@ -244,7 +236,6 @@ class ActivationFitter:
         self._history = None  # (q1, q0) of the previous two frames when dynamic
         self._history_args = (self._zero_q, self._zero_q, 0.0)  # (q1, q0, dynamic) for the compiled balance
         self._history_key = b""
-        self._residual_weights = w
         if solver in ("ipopt", "gn"):
             opts = {
                 "expand": True,
@@ -279,6 +270,41 @@ class ActivationFitter:
             }
         self._nlp_plugin, self._nlp_opts = ("sqpmethod" if solver == "sqp" else "ipopt"), opts
         self._solver_cache = None  # built on first use: the Gauss-Newton path rarely needs it
+        self._nlp_cache = None
+        # the frame terms as two compiled functions: the balance (q, a, q1, q0, dynamic) -> f (nq,),
+        # f_q (nq, nq), f_a (nq, M) (Newton needs only this) and the geometry (q) -> coil x/z
+        # (2 n_coils,) mm, d coil / dq (2 n_coils, nq), contact gaps (n_pairs,) mm (< 0:
+        # penetration), d gap / dq (n_pairs, nq) (needed once per equilibrium found). Compiled
+        # ones are found through an on-disk index keyed by the model, the coils, the frame
+        # rate and this code (no CasADi construction when it holds them)
+        self._balance, self._geometry, has_contacts = self._frame_functions(solver == "gn" and jit)
+        self._newton = None  # Newton on the balance in C (None: in Python, step by step)
+        if self._balance.compiled:
+            try:
+                self._newton = _CompiledNewton(self._balance, self.nq, self.nu)
+            except AttributeError:
+                self._newton = None
+        self.w_contact = float(w_contact) if has_contacts else 0.0
+        self._geom_cache = None  # (q, geometry terms) of the last geometry evaluation
+        self._lbx = np.concatenate([self.q_lo / self.q_scale, np.zeros(self.nu)])
+        self._ubx = np.concatenate([self.q_hi / self.q_scale, np.ones(self.nu)])
+
+    # ------------------------------------------------------------------ construction
+    @property
+    def statics(self) -> Statics:
+        """The CasADi statics (and kinematics) of the model, built on first use (~0.3 s)."""
+        if self._statics is None:
+            self._statics = Statics(self.mj_model)
+        return self._statics
+
+    @property
+    def kin(self):
+        """The CasADi kinematics (artic_sim.kinematics.CasadiKinematics), built on first use."""
+        return self.statics.kin
+
+    def _symbolic_frame_functions(self):
+        """(balance, geometry, has_contacts): the frame terms as expanded CasADi Functions."""
+        kin, st = self.kin, self.statics
         q_sym, a_sym = kin.q, st.a
         q1_sym, q0_sym, dyn_sym = ca.SX.sym("q1", self.nq), ca.SX.sym("q0", self.nq), ca.SX.sym("dynamic")
         f_eq = self._balance_expression(q_sym, a_sym, q1_sym, q0_sym, dyn_sym)
@@ -287,8 +313,6 @@ class ActivationFitter:
             gap_q, gap_jac = kin.contact_distance_sx * M_TO_MM, kin.contact_jacobian_sx * M_TO_MM
         else:  # a constant "far away" gap keeps the shapes
             gap_q, gap_jac = ca.SX.ones(1, 1), ca.SX.zeros(1, self.nq)
-        # the frame terms as two compiled functions: the balance (Newton needs only this) and
-        # the geometry (coils and contacts, needed once per equilibrium found)
         balance = ca.Function(
             "frame_balance_fv",
             [q_sym, a_sym, q1_sym, q0_sym, dyn_sym],
@@ -297,14 +321,90 @@ class ActivationFitter:
         geometry = ca.Function(
             "frame_geometry", [q_sym], [coil_q, ca.jacobian(coil_q, q_sym), gap_q, gap_jac]
         ).expand()
-        # balance (q, a, q1, q0, dynamic): f (nq,), f_q (nq, nq), f_a (nq, M); geometry: coil x/z (2 n_coils,) mm,
-        # d coil / dq (2 n_coils, nq), contact gaps (n_pairs,) mm (< 0: penetration), d gap / dq (n_pairs, nq)
-        compiled = solver == "gn" and jit
-        make = (lambda fn: CompiledFunction(fn, opt_flag=FRAME_OPT_FLAG)) if compiled else CompiledFunction.uncompiled
-        self._balance, self._geometry = make(balance), make(geometry)
-        self._geom_cache = None  # (q, geometry terms) of the last geometry evaluation
-        self._lbx = np.concatenate([self.q_lo / self.q_scale, np.zeros(self.nu)])
-        self._ubx = np.concatenate([self.q_hi / self.q_scale, np.ones(self.nu)])
+        return balance, geometry, bool(kin.contact_pairs)
+
+    def _frame_cache_key(self) -> str:
+        """Hash of everything the compiled frame terms depend on: the compiled model, the
+        coils, the frame period, the compiler flag and the source of the modules that build them."""
+        import hashlib
+        from pathlib import Path
+
+        import mujoco
+
+        import artic_sim.kinematics
+        import artic_sim.statics
+
+        m = self.mj_model
+        buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
+        mujoco.mj_saveModel(m, None, buf)
+        digest = hashlib.sha1(buf.tobytes())
+        digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, ca.__version__)).encode())
+        for module in (artic_sim.kinematics, artic_sim.statics):
+            digest.update(Path(module.__file__).read_bytes())
+        digest.update(Path(__file__).read_bytes())
+        return digest.hexdigest()[:20]
+
+    def _frame_functions(self, compiled: bool):
+        """(balance, geometry, has_contacts) as :class:`CompiledFunction` s (see __init__)."""
+        if not compiled:
+            balance, geometry, has_contacts = self._symbolic_frame_functions()
+            return CompiledFunction.uncompiled(balance), CompiledFunction.uncompiled(geometry), has_contacts
+        import json
+        import os
+
+        from artic_sim.kinematics import casadi_cache_dir
+
+        index = casadi_cache_dir() / f"fit_frame_{self._frame_cache_key()}.json"
+        try:
+            entry = json.loads(index.read_text())
+            balance = CompiledFunction.from_library(**entry["balance"])
+            geometry = CompiledFunction.from_library(**entry["geometry"])
+            if balance is not None and geometry is not None:
+                return balance, geometry, bool(entry["has_contacts"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        balance_fn, geometry_fn, has_contacts = self._symbolic_frame_functions()
+        balance = CompiledFunction(balance_fn, opt_flag=FRAME_OPT_FLAG, extra_c=_NEWTON_C)
+        geometry = CompiledFunction(geometry_fn, opt_flag=FRAME_OPT_FLAG)
+        if balance.compiled and geometry.compiled:
+            entry = {"balance": balance.library_entry(), "geometry": geometry.library_entry(), "has_contacts": has_contacts}
+            try:
+                tmp = index.with_name(f".{index.name}.{os.getpid()}.tmp")
+                tmp.write_text(json.dumps(entry))
+                os.replace(tmp, index)
+            except OSError:
+                pass  # no index: the next construction builds the functions again
+        return balance, geometry, has_contacts
+
+    @property
+    def _nlp(self) -> dict:
+        """The per-frame NLP over the scaled posture and the activations (CasADi SX), built on first use."""
+        if self._nlp_cache is None:
+            kin = self.kin
+            z = ca.SX.sym("z", self.nq)  # scaled posture
+            a = ca.SX.sym("a", self.nu)
+            target = ca.SX.sym("target_mm", 2 * self.n_coils)
+            a_prev = ca.SX.sym("a_prev", self.nu)
+            smooth_weight = ca.SX.sym("w_smooth")  # w_smooth, or 0 on a first frame / restart
+            q = z * ca.DM(self.q_scale)
+            sites = kin.site_positions_fn(q)
+            coil_xz = ca.vertcat(*[sites[list(XZ), s] for s in self.coil_site_ids]) * M_TO_MM
+            r = (coil_xz - target) * ca.DM(self._residual_weights)
+            penetration = ca.fmin(kin.contact_distances_fn(q) * M_TO_MM, 0.0) if kin.contact_pairs else ca.SX(0.0)
+            objective = (
+                ca.sumsqr(r)
+                + self.w_effort * ca.sumsqr(a)
+                + smooth_weight * ca.sumsqr(a - a_prev)
+                + self.w_contact * ca.sumsqr(penetration)
+            )
+            q1 = ca.SX.sym("q1", self.nq)
+            q0_prev = ca.SX.sym("q0", self.nq)
+            dyn_on = ca.SX.sym("dynamic")
+            g = self._balance_expression(q, a, q1, q0_prev, dyn_on)
+            x = ca.vertcat(z, a)
+            p = ca.vertcat(target, a_prev, smooth_weight, q1, q0_prev, dyn_on)
+            self._nlp_cache = {"x": x, "p": p, "f": objective, "g": g}
+        return self._nlp_cache
 
     def _balance_expression(self, q, a, q1, q0, dynamic):
         """Scaled balance (nq, 1) SX of frame k at posture ``q`` with activations ``a``: the
@@ -417,12 +517,16 @@ class ActivationFitter:
             self._history = None
             self._history_args = (self._zero_q, self._zero_q, 0.0)
             self._history_key = b""
+            if self._newton is not None:
+                self._newton.set_history(self._zero_q, self._zero_q, 0.0)
             return
         q1 = np.array(qpos_prev, dtype=float)
         q0 = q1.copy() if qpos_prev2 is None else np.array(qpos_prev2, dtype=float)
         self._history = (q1, q0)
         self._history_args = (q1, q0, 1.0)
         self._history_key = q1.tobytes() + q0.tobytes()
+        if self._newton is not None:
+            self._newton.set_history(q1, q0, 1.0)
 
     def set_activation_range(self, act_prev=None) -> None:
         """Bounds of the next frame's activations: what one frame of MuJoCo's activation
@@ -464,6 +568,9 @@ class ActivationFitter:
         Returns (qpos (nq,), converged, frame terms at qpos: f, f_q, f_a, coil, d coil/dq,
         contact gaps, d gap/dq); the geometry is evaluated only at the final posture.
         """
+        if self._newton is not None:
+            q, ok, bal = self._newton(act, qpos_init, tol, 1e-8, max_iter)
+            return q, ok, bal + tuple(self._eval_geometry(q))
         q = np.array(qpos_init, dtype=float)
         for _ in range(max_iter):
             bal = self._eval_balance(q, act)
@@ -666,6 +773,115 @@ class ActivationFitter:
             unreachable_mm=self.unreachable_mm,
             coil_names=tuple(COILS[: self.n_coils]) if self.n_coils <= len(COILS) else tuple(map(str, range(self.n_coils))),
         )
+
+
+# Newton on the balance in C, compiled into the library of the generated balance function
+# (@NAME@): one call per equilibrium instead of one per Newton step
+_NEWTON_C = r"""
+#include <math.h>
+/* Newton on f(q) = balance(q, a, q1, q0, dyn) = 0 from q_init (n = nq): evaluates f, f_q, f_a
+   at every iterate, stops when max |f| < tol (returns 0), or after max_iter steps (0 when
+   max |f| < tol_final, else 1); -1: the balance failed, -2: NaN, -3: f_q singular.
+   f_q, f_a column-major; lu: n*n + n doubles; piv: n ints; n_eval: evaluations made. */
+int artic_equilibrium_@NAME@(int n, const double *q_init, const double *a, const double *q1,
+                             const double *q0, const double *dyn, double tol, double tol_final,
+                             int max_iter, double *q, double *f, double *fq, double *fa,
+                             long long int *iw, double *w, double *lu, int *piv, int *n_eval) {
+    const double *arg[5];
+    double *res[3];
+    double *dx = lu + n * n;
+    int i, j, k, it;
+    for (i = 0; i < n; ++i) q[i] = q_init[i];
+    arg[0] = q; arg[1] = a; arg[2] = q1; arg[3] = q0; arg[4] = dyn;
+    res[0] = f; res[1] = fq; res[2] = fa;
+    *n_eval = 0;
+    for (it = 0;; ++it) {
+        double fmax = 0.0;
+        if (@NAME@(arg, res, iw, w, 0)) return -1;
+        ++*n_eval;
+        for (i = 0; i < n; ++i) {
+            double v = fabs(f[i]);
+            if (v != v) return -2;
+            if (v > fmax) fmax = v;
+        }
+        if (fmax < tol) return 0;
+        if (it >= max_iter) return fmax < tol_final ? 0 : 1;
+        for (i = 0; i < n * n; ++i) lu[i] = fq[i];
+        for (k = 0; k < n; ++k) {  /* LU with partial pivoting (rows swapped whole) */
+            int p = k;
+            double best = fabs(lu[k + k * n]);
+            for (i = k + 1; i < n; ++i) {
+                double v = fabs(lu[i + k * n]);
+                if (v > best) { best = v; p = i; }
+            }
+            if (!(best > 0.0)) return -3;
+            piv[k] = p;
+            if (p != k)
+                for (j = 0; j < n; ++j) { double t = lu[k + j * n]; lu[k + j * n] = lu[p + j * n]; lu[p + j * n] = t; }
+            for (i = k + 1; i < n; ++i) {
+                double l = lu[i + k * n] / lu[k + k * n];
+                lu[i + k * n] = l;
+                for (j = k + 1; j < n; ++j) lu[i + j * n] -= l * lu[k + j * n];
+            }
+        }
+        for (i = 0; i < n; ++i) dx[i] = f[i];
+        for (k = 0; k < n; ++k) {
+            int p = piv[k];
+            if (p != k) { double t = dx[k]; dx[k] = dx[p]; dx[p] = t; }
+        }
+        for (i = 0; i < n; ++i) {
+            double s = dx[i];
+            for (j = 0; j < i; ++j) s -= lu[i + j * n] * dx[j];
+            dx[i] = s;
+        }
+        for (i = n - 1; i >= 0; --i) {
+            double s = dx[i];
+            for (j = i + 1; j < n; ++j) s -= lu[i + j * n] * dx[j];
+            dx[i] = s / lu[i + i * n];
+        }
+        for (i = 0; i < n; ++i) {
+            q[i] -= dx[i];
+            if (!isfinite(q[i])) return -2;
+        }
+    }
+}
+"""
+
+
+class _CompiledNewton:
+    """ctypes front of ``artic_equilibrium_*`` (:data:`_NEWTON_C`) in the balance's library."""
+
+    def __init__(self, balance: CompiledFunction, nq: int, nu: int):
+        import ctypes
+
+        fn = getattr(balance.library, f"artic_equilibrium_{balance._name}")
+        ptr = ctypes.c_void_p
+        fn.argtypes = [ctypes.c_int] + [ptr] * 5 + [ctypes.c_double, ctypes.c_double, ctypes.c_int] + [ptr] * 9
+        fn.restype = ctypes.c_int
+        self._fn = fn
+        self.nq, self.nu = nq, nu
+        self.q_init, self.a, self.q1, self.q0, self.dyn = np.zeros(nq), np.zeros(nu), np.zeros(nq), np.zeros(nq), np.zeros(1)
+        self.q, self.f, self.fq, self.fa = np.zeros(nq), np.zeros(nq), np.zeros(nq * nq), np.zeros(nq * nu)
+        self.lu, self.piv, self.n_eval = np.zeros(nq * nq + nq), np.zeros(nq, dtype=np.intc), np.zeros(1, dtype=np.intc)
+        arrays = (self.q_init, self.a, self.q1, self.q0, self.dyn, self.q, self.f, self.fq, self.fa,
+                  balance._iw, balance._w, self.lu, self.piv, self.n_eval)
+        self._ptrs = [arr.ctypes.data for arr in arrays]
+        self._balance = balance  # keeps the work buffers alive
+
+    def set_history(self, q1, q0, dynamic: float) -> None:
+        self.q1[:] = q1
+        self.q0[:] = q0
+        self.dyn[0] = dynamic
+
+    def __call__(self, act, qpos_init, tol: float, tol_final: float, max_iter: int):
+        """(qpos (nq,), converged, (f, f_q, f_a) at qpos) (copies)."""
+        self.q_init[:] = qpos_init
+        self.a[:] = act
+        p = self._ptrs
+        rc = self._fn(self.nq, p[0], p[1], p[2], p[3], p[4], tol, tol_final, max_iter, *p[5:])
+        n = self.nq
+        terms = (self.f.copy(), self.fq.reshape(n, n, order="F").copy(), self.fa.reshape(n, self.nu, order="F").copy())
+        return self.q.copy(), rc == 0, terms
 
 
 # the box QP of :func:`box_quadratic` in C: a primal active-set method (that of
@@ -924,14 +1140,31 @@ def box_quadratic_active_set(h, g, lower, upper, max_iter: int = 100) -> np.ndar
     return np.clip(x, lower, upper)
 
 
+_FITTERS = {}  # (id(mj_model), coil ids, options) -> (mj_model, ActivationFitter): see cached_fitter
+
+
+def cached_fitter(model, **options) -> ActivationFitter:
+    """The :class:`ActivationFitter` of ``model`` (an ``ArticulatorModel``) with ``options``,
+    built once per process and reused (a fit resets its per-frame state). Construction itself
+    is cheap once the compiled frame terms are in the on-disk cache (milliseconds; the first
+    construction for a model compiles them, ~10 s). Not thread-safe: one fit at a time."""
+    m = model.mj_model
+    key = (id(m), tuple(int(s) for s in model.coil_site_ids), tuple(sorted((k, repr(v)) for k, v in options.items())))
+    entry = _FITTERS.get(key)
+    if entry is None or entry[0] is not m:
+        entry = _FITTERS[key] = (m, ActivationFitter(m, model.coil_site_ids, **options))
+    return entry[1]
+
+
 def fit_activations(model, targets_m, initial_qpos=None, **options) -> FitResult:
     """Fit ``targets_m`` (T, 6, 3) m with an ``ArticulatorModel`` (``.mj_model``, ``.coil_site_ids``).
 
     ``initial_qpos`` (T, nq): starting postures for the first frame and after failures
     (e.g. ``artic_sim.analytic.pose_analytic``); defaults to ``model.home_qpos``.
-    ``options`` go to :class:`ActivationFitter` (``w_effort``, ``w_smooth``, ``solver``, ...).
+    ``options`` go to :class:`ActivationFitter` (``w_effort``, ``w_smooth``, ``solver``,
+    ``gn_budget``, ...); the fitter comes from :func:`cached_fitter` (built once per process).
     """
-    fitter = ActivationFitter(model.mj_model, model.coil_site_ids, **options)
+    fitter = cached_fitter(model, **options)
     if initial_qpos is None and getattr(model, "home_qpos", None) is not None:
         initial_qpos = np.asarray(model.home_qpos, float)
     result = fitter.fit(targets_m, initial_qpos=initial_qpos)

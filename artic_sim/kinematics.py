@@ -334,9 +334,10 @@ class CompiledFunction:
         """The same interface, evaluated by CasADi's virtual machine (no compiler needed)."""
         return cls(fn, compile=False)
 
-    def __init__(self, fn: ca.Function, cache_dir=None, opt_flag: str = "-O1", compile: bool = True):
-        import ctypes
-
+    def __init__(self, fn: ca.Function, cache_dir=None, opt_flag: str = "-O1", compile: bool = True, extra_c: str = ""):
+        """``extra_c``: C source compiled into the same library after the generated function
+        (``@NAME@`` in it stands for the generated function's C name); its symbols are
+        reached through :attr:`library`."""
         dense_in = [ca.SX.sym(f"in{i}", fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
         outs = fn.call(dense_in)
         self.fn = ca.Function(fn.name(), dense_in, [ca.densify(o) for o in outs])
@@ -349,10 +350,44 @@ class CompiledFunction:
         gen_fn = ca.Function(name, dense_in, [ca.densify(o) for o in outs])
         cg = ca.CodeGenerator(name, {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
         cg.add(gen_fn)
-        src = cg.dump()
+        src = cg.dump() + extra_c.replace("@NAME@", name)
         lib = compile_c_library(src, name, opt_flag, cache_dir)
         if lib is None:
             return
+        self._bind(lib, name)
+
+    @classmethod
+    def from_library(cls, path, name: str, in_shapes, out_shapes) -> Optional["CompiledFunction"]:
+        """A compiled function loaded from a shared library built before (see
+        :meth:`library_entry`) without CasADi; None when the library is missing or does not load."""
+        import ctypes
+
+        try:
+            lib = ctypes.CDLL(str(path))
+            getattr(lib, name)
+        except (OSError, AttributeError):
+            return None
+        self = cls.__new__(cls)
+        self.fn = None
+        self.in_shapes = [tuple(int(v) for v in sh) for sh in in_shapes]
+        self.out_shapes = [tuple(int(v) for v in sh) for sh in out_shapes]
+        self.compiled = False
+        self._bind(lib, name)
+        return self
+
+    @property
+    def library(self):
+        """The loaded ctypes library (compiled functions only)."""
+        return self._lib
+
+    def library_entry(self) -> dict:
+        """Keyword arguments of :meth:`from_library` for this (compiled) function."""
+        return {"path": self._lib._name, "name": self._name, "in_shapes": self.in_shapes, "out_shapes": self.out_shapes}
+
+    def _bind(self, lib, name: str) -> None:
+        """Buffers and ctypes pointers for calling ``name`` in ``lib`` (a CasADi-generated function)."""
+        import ctypes
+
         c_int = ctypes.c_longlong
         work = getattr(lib, f"{name}_work")
         sz = [c_int() for _ in range(4)]
@@ -374,6 +409,7 @@ class CompiledFunction:
         self._iw_ptr = self._iw.ctypes.data_as(ctypes.POINTER(c_int))
         self._w_ptr = self._w.ctypes.data_as(ptr)
         self._lib = lib
+        self._name = name
         self.compiled = True
 
     def __call__(self, *args):
@@ -387,7 +423,7 @@ class CompiledFunction:
             else:
                 buf[:] = np.asarray(a, float).reshape(-1, order="F")
         if self._call(self._arg, self._res, self._iw_ptr, self._w_ptr, 0):
-            raise RuntimeError(f"compiled CasADi function {self.fn.name()} failed")
+            raise RuntimeError(f"compiled CasADi function {self._name} failed")
         flat = self._out_all.copy()
         return tuple(flat[b:e] if c == 1 else flat[b:e].reshape(c, r).T for b, e, r, c in self._out_slices)
 
@@ -395,6 +431,14 @@ class CompiledFunction:
     def _shape(flat, shape):
         rows, cols = shape
         return flat if cols == 1 else flat.reshape(cols, rows).T
+
+
+def casadi_cache_dir():
+    """Folder of the compiled CasADi functions (``$ARTIC_SIM_CACHE``, default ~/.cache/artic_sim/casadi)."""
+    import os
+    from pathlib import Path
+
+    return Path(os.environ.get("ARTIC_SIM_CACHE", Path.home() / ".cache" / "artic_sim" / "casadi"))
 
 
 def compile_c_library(src: str, name: str, opt_flag: str = "-O2", cache_dir=None):
@@ -412,7 +456,7 @@ def compile_c_library(src: str, name: str, opt_flag: str = "-O2", cache_dir=None
     if compiler is None or os.environ.get("ARTIC_SIM_NO_JIT") == "1":
         return None
     key = hashlib.sha1((src + opt_flag).encode()).hexdigest()[:16]
-    cache = Path(cache_dir or os.environ.get("ARTIC_SIM_CACHE", Path.home() / ".cache" / "artic_sim" / "casadi"))
+    cache = Path(cache_dir) if cache_dir else casadi_cache_dir()
     lib_path = cache / f"{name}_{key}.so"
     try:
         if not lib_path.exists():

@@ -62,7 +62,8 @@ def test_solvers_agree_with_gauss_newton(chain, gn_fitter, solver, dynamic):
     m, ids = chain
     acts, _, targets = _known_sequence(gn_fitter, 6, seed=1)
     targets = targets + np.random.default_rng(2).normal(0, 0.3e-3, targets.shape)  # 0.3 mm noise
-    ref = ActivationFitter(m, ids, solver="gn", dynamic=dynamic).fit(targets, initial_qpos=m.qpos_spring)
+    # the optimum: Gauss-Newton iterated to convergence (gn_budget=None), not the default cap
+    ref = ActivationFitter(m, ids, solver="gn", dynamic=dynamic, gn_budget=None).fit(targets, initial_qpos=m.qpos_spring)
     other = ActivationFitter(m, ids, solver=solver, dynamic=dynamic).fit(targets, initial_qpos=m.qpos_spring)
     # same optimum: residuals to 1 micron, activations to 1e-3
     np.testing.assert_allclose(other.residual_mm, ref.residual_mm, atol=1e-3)
