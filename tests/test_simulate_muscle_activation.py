@@ -78,3 +78,20 @@ def test_controls_reproduce_a_trajectory_with_unreachable_frames(chain):
     assert u[10].max() == pytest.approx(1.0, abs=1e-9)  # the jump saturates
     with pytest.raises(DataError):
         dyn.controls(target[:, :2])
+
+
+def test_compiled_frame_matches_numpy(chain):
+    m = chain
+    fast = MuscleActivation(m, RATE_HZ)
+    if fast._lib is None:
+        pytest.skip("no C compiler")
+    plain = MuscleActivation(m, RATE_HZ)
+    plain._lib = None
+    rng = np.random.default_rng(3)
+    a0 = rng.uniform(0, 1, m.nu)
+    for x, y in zip(fast.reachable_range(a0), plain.reachable_range(a0)):
+        np.testing.assert_allclose(x, y, atol=1e-14)
+    start, end = rng.uniform(0, 1, (20, m.nu)), rng.uniform(0, 1, (20, m.nu))
+    u_fast, u_plain = fast.controls_from(start, end), plain.controls_from(start, end)  # Newton vs bisection
+    np.testing.assert_allclose(u_fast, u_plain, atol=1e-9)
+    np.testing.assert_allclose(plain.after_frame(start, u_fast), plain.after_frame(start, u_plain), atol=1e-9)
