@@ -257,6 +257,83 @@ def _save_figure(fig, path: Path) -> Path:
     return path
 
 
+class CoilFigure:
+    """coil_trajectories.png in two steps, so most of the drawing work is done while the
+    fit runs: the constructor lays out the 12 panels (one per EMA channel) with the
+    inverted targets and the measured EMA; :meth:`finish` adds the simulated traces, sets
+    the axis ranges and writes the PNG.
+
+    times_s (T,), ema_pred_cm (T, 12), reference_cm (T', 12) or None."""
+
+    def __init__(self, times_s: np.ndarray, ema_pred_cm: np.ndarray,
+                 reference_cm: Optional[np.ndarray] = None):
+        from matplotlib.figure import Figure
+
+        self.times_s = np.asarray(times_s, dtype=np.float64)
+        self.t_end_s = (float(self.times_s[-1]) + 1.0 / FRAME_RATE_HZ
+                        if len(self.times_s) else 1.0)
+        self.fig = fig = Figure(figsize=(11, 11))
+        self.axes = fig.subplots(6, 2, sharex=True, squeeze=False)
+        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.95, hspace=0.15,
+                            wspace=0.18)
+        self.traces: list = []
+        for c, ax in enumerate(self.axes.ravel()):
+            traces = [np.asarray(ema_pred_cm[:, c])]
+            ax.plot(self.times_s, ema_pred_cm[:, c], color="k", lw=1.2,
+                    label="inverted (target)")
+            if reference_cm is not None:
+                n = min(len(reference_cm), len(self.times_s))
+                ax.plot(self.times_s[:n], reference_cm[:n, c], color="tab:green", lw=1.0,
+                        ls="--", label="measured")
+                traces.append(np.asarray(reference_cm[:n, c]))
+            self.traces.append(traces)
+            ax.set_ylabel(f"{EMA_CHANNELS[c]} (cm)", fontsize=8)
+            ax.tick_params(labelsize=7)
+        self.axes[0, 0].set_xlim(0.0, self.t_end_s)
+        self.axes[0, 0].set_xticks(_nice_ticks(0.0, self.t_end_s, 5))
+        for ax in self.axes[-1]:
+            ax.set_xlabel("time (s)")
+        fig.suptitle("coil trajectories (EMA space)")
+
+    def finish(self, folder, ema_sim_cm: dict) -> Path:
+        """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
+        for c, ax in enumerate(self.axes.ravel()):
+            traces = list(self.traces[c])
+            for (name, ema), colour in zip(ema_sim_cm.items(), ("tab:red", "tab:blue")):
+                ax.plot(self.times_s, ema[:, c], color=colour, lw=1.0, label=name)
+                traces.append(np.asarray(ema[:, c]))
+            allv = np.concatenate(traces)
+            allv = allv[np.isfinite(allv)]
+            lo, hi = (float(allv.min()), float(allv.max())) if len(allv) else (0.0, 1.0)
+            pad = 0.05 * (hi - lo) if hi > lo else 0.05
+            ax.set_ylim(lo - pad, hi + pad)
+            ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
+        self.axes[0, 0].legend(fontsize=7, loc="best")
+        return _save_figure(self.fig, Path(folder) / "coil_trajectories.png")
+
+
+def plot_activations(folder, times_s: np.ndarray, activations: np.ndarray,
+                     muscle_names: Sequence[str]) -> Path:
+    """activations.png: the heat map of activations (T, M) in [0, 1], muscles x time."""
+    from matplotlib.figure import Figure
+
+    times_s = np.asarray(times_s, dtype=np.float64)
+    t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
+    fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5))
+    ax = fig.subplots()
+    im = ax.imshow(np.asarray(activations).T, aspect="auto", origin="lower",
+                   extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
+                   vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
+    ax.set_yticks(range(len(muscle_names)), labels=list(muscle_names), fontsize=7)
+    ax.set_xticks(_nice_ticks(0.0, t_end, 5))
+    ax.set_xlabel("time (s)")
+    cbar = fig.colorbar(im, ax=ax, label="activation")
+    cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
+    ax.set_title("muscle activations")
+    fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
+    return _save_figure(fig, Path(folder) / "activations.png")
+
+
 def save_plots(folder, times_s: np.ndarray, ema_pred_cm: np.ndarray,
                ema_sim_cm: dict, activations: Optional[np.ndarray],
                muscle_names: Sequence[str], reference_cm: Optional[np.ndarray] = None) -> list:
@@ -264,136 +341,216 @@ def save_plots(folder, times_s: np.ndarray, ema_pred_cm: np.ndarray,
     activations.png (heat map, muscles x time). Returns the paths written.
 
     Drawn with matplotlib's object API on the Agg canvas (pyplot is never imported) and
-    with fixed ticks, so the two figures cost a few tenths of a second."""
-    from matplotlib.figure import Figure
-
-    folder = Path(folder)
-    times_s = np.asarray(times_s, dtype=np.float64)
-    written = []
-    t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
-    x_ticks = _nice_ticks(0.0, t_end, 5)
-    fig = Figure(figsize=(11, 11))
-    axes = fig.subplots(6, 2, sharex=True, squeeze=False)
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.95, hspace=0.15, wspace=0.18)
-    for c, ax in enumerate(axes.ravel()):
-        traces = [np.asarray(ema_pred_cm[:, c])]
-        ax.plot(times_s, ema_pred_cm[:, c], color="k", lw=1.2, label="inverted (target)")
-        for (name, ema), colour in zip(ema_sim_cm.items(), ("tab:red", "tab:blue")):
-            ax.plot(times_s, ema[:, c], color=colour, lw=1.0, label=name)
-            traces.append(np.asarray(ema[:, c]))
-        if reference_cm is not None:
-            n = min(len(reference_cm), len(times_s))
-            ax.plot(times_s[:n], reference_cm[:n, c], color="tab:green", lw=1.0, ls="--",
-                    label="measured")
-            traces.append(np.asarray(reference_cm[:n, c]))
-        allv = np.concatenate(traces)
-        allv = allv[np.isfinite(allv)]
-        lo, hi = (float(allv.min()), float(allv.max())) if len(allv) else (0.0, 1.0)
-        pad = 0.05 * (hi - lo) if hi > lo else 0.05
-        ax.set_ylim(lo - pad, hi + pad)
-        ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
-        ax.set_ylabel(f"{EMA_CHANNELS[c]} (cm)", fontsize=8)
-        ax.tick_params(labelsize=7)
-    axes[0, 0].set_xlim(0.0, t_end)
-    axes[0, 0].set_xticks(x_ticks)
-    axes[0, 0].legend(fontsize=7, loc="best")
-    for ax in axes[-1]:
-        ax.set_xlabel("time (s)")
-    fig.suptitle("coil trajectories (EMA space)")
-    written.append(_save_figure(fig, folder / "coil_trajectories.png"))
+    with fixed ticks (:class:`CoilFigure`, :func:`plot_activations`)."""
+    written = [CoilFigure(times_s, ema_pred_cm, reference_cm).finish(folder, ema_sim_cm)]
     if activations is not None:
-        fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5))
-        ax = fig.subplots()
-        im = ax.imshow(np.asarray(activations).T, aspect="auto", origin="lower",
-                       extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
-                       vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
-        ax.set_yticks(range(len(muscle_names)), labels=list(muscle_names), fontsize=7)
-        ax.set_xticks(x_ticks)
-        ax.set_xlabel("time (s)")
-        cbar = fig.colorbar(im, ax=ax, label="activation")
-        cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
-        ax.set_title("muscle activations")
-        fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
-        written.append(_save_figure(fig, folder / "activations.png"))
+        written.append(plot_activations(folder, times_s, activations, muscle_names))
     return written
 
 
+class _PlotJobs:
+    """The plotting worker's state: runs the messages of :class:`BackgroundPlots` in order
+    (after a first error it skips the rest; ``result()`` reports it)."""
+
+    def __init__(self):
+        self.paths: list = []
+        self.error: Optional[BaseException] = None
+        self.seconds = 0.0
+        self._coils: Optional[CoilFigure] = None
+
+    def warm_up(self) -> None:
+        """Import matplotlib's figure and Agg canvas (the half second a cold process pays)
+        and lay out text once, while the main process inverts and fits."""
+        t0 = time.perf_counter()
+        try:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(1, 1), dpi=20)
+            fig.text(0.5, 0.5, "0.5 s")
+            FigureCanvasAgg(fig).draw()
+        except Exception:
+            pass  # the real jobs will report any matplotlib problem
+        self.seconds += time.perf_counter() - t0
+
+    def run(self, message: tuple) -> None:
+        if self.error is not None:
+            return
+        t0 = time.perf_counter()
+        kind, args, kwargs = message
+        try:
+            if kind == "coils_begin":
+                self._coils = CoilFigure(*args, **kwargs)
+            elif kind == "coils_finish":
+                self.paths.append(self._coils.finish(*args, **kwargs))
+                self._coils = None
+            elif kind == "activations":
+                self.paths.append(plot_activations(*args, **kwargs))
+            elif kind == "all":
+                self.paths.extend(save_plots(*args, **kwargs))
+            else:
+                raise ValueError(f"unknown plot job {kind!r}")
+        except BaseException as exc:  # handed to join()
+            self.error = exc
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+
 class BackgroundPlots:
-    """:func:`save_plots` in a forked worker process (a thread where ``fork`` is missing),
-    so the figures are drawn on the second core while the video is rendered and encoded;
-    a process, because a drawing thread would hold the GIL the rendering loop needs
-    between its GL calls.
+    """The two plots drawn by a forked worker process (a thread where ``fork`` is
+    missing), started before the inversion so that matplotlib's import and the figures'
+    layout overlap the fit on the second core; a process, because a drawing thread would
+    hold the GIL the fit and the rendering loop need.
 
-    ``join()`` waits for it and re-raises the worker's exception (or an OutputError if it
-    died without one); ``seconds`` is the wall time the drawing took (it overlaps other
-    stages, so it is not a stage of its own)."""
+    ``BackgroundPlots(folder)`` starts the worker; then, as the data arrive,
+    ``coils_begin(times_s, ema_pred_cm, reference_cm)`` (after the inversion),
+    ``activations(times_s, activations, muscle_names)`` (after the fit) and
+    ``coils_finish(ema_sim_cm)`` (after the simulation). ``BackgroundPlots(folder, *args)``
+    with :func:`save_plots`' arguments queues both plots at once. ``join()`` waits for the
+    worker and re-raises its exception (an OutputError if it died without one);
+    ``cancel()`` stops it without drawing more (on a failed run). ``seconds`` is the wall
+    time the worker spent (it overlaps the other stages, so it is not a stage of its own)."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, folder, *args, **kwargs):
         import multiprocessing as mp
 
         self.seconds = 0.0
         self.paths: list = []
-        self._t0 = time.perf_counter()
+        self._folder = Path(folder)
         self._error: Optional[BaseException] = None
-        self._folder = Path(args[0])
         self._proc = self._thread = None
         if "fork" in mp.get_all_start_methods():
-            self._recv, send = mp.get_context("fork").Pipe(duplex=False)
-            self._proc = mp.get_context("fork").Process(
-                target=_plot_worker, args=(send, args, kwargs), name="artic-plots",
-                daemon=True)
+            ctx = mp.get_context("fork")
+            jobs_recv, self._jobs = ctx.Pipe(duplex=False)
+            self._result, result_send = ctx.Pipe(duplex=False)
+            self._proc = ctx.Process(target=_plot_worker,
+                                     args=(jobs_recv, result_send, str(self._folder),
+                                           (self._jobs, self._result)),
+                                     name="artic-plots", daemon=True)
             self._proc.start()
-            send.close()
+            jobs_recv.close()
+            result_send.close()
         else:
+            import queue
             import threading
 
+            self._queue: "queue.Queue" = queue.Queue()
+            self._state = _PlotJobs()
+
             def work():
-                try:
-                    self.paths = save_plots(*args, **kwargs)
-                except BaseException as exc:  # handed to join()
-                    self._error = exc
-                finally:
-                    self.seconds = time.perf_counter() - self._t0
+                while True:
+                    message = self._queue.get()
+                    if message is None:
+                        return
+                    self._state.run(message)
 
             self._thread = threading.Thread(target=work, name="artic-plots", daemon=True)
             self._thread.start()
+        if args or kwargs:
+            self._send("all", (self._folder, *args), kwargs)
 
-    def join(self) -> list:
+    def _send(self, kind: str, args: tuple, kwargs: Optional[dict] = None) -> None:
+        message = (kind, args, kwargs or {})
         if self._proc is not None:
             try:
-                status, value, self.seconds = self._recv.recv()
-            except EOFError:
+                self._jobs.send(message)
+            except (BrokenPipeError, OSError):
+                pass  # the worker died: join() reports it
+        elif self._thread is not None:
+            self._queue.put(message)
+
+    def coils_begin(self, times_s, ema_pred_cm, reference_cm=None) -> None:
+        self._send("coils_begin", (times_s, ema_pred_cm, reference_cm))
+
+    def coils_finish(self, ema_sim_cm: dict) -> None:
+        self._send("coils_finish", (self._folder, ema_sim_cm))
+
+    def activations(self, times_s, activations, muscle_names) -> None:
+        self._send("activations", (self._folder, times_s, activations, list(muscle_names)))
+
+    def join(self) -> list:
+        """Wait for the queued plots; their paths, or the worker's exception raised."""
+        if self._proc is not None:
+            try:
+                self._jobs.send(None)  # no more jobs: report
+                self._jobs.close()
+                status, value, self.seconds = self._result.recv()
+            except (EOFError, BrokenPipeError, OSError):
                 status, value = "error", OutputError(
                     "the plotting process ended without a result", self._folder)
             self._proc.join()
-            self._recv.close()
+            self._result.close()
             self._proc = None
             if status == "ok":
                 self.paths = [Path(p) for p in value]
             else:
                 self._error = value
         elif self._thread is not None:
+            self._queue.put(None)
             self._thread.join()
             self._thread = None
+            self.seconds, self.paths = self._state.seconds, self._state.paths
+            self._error = self._state.error
         if self._error is not None:
             raise self._error
         return self.paths
 
+    def cancel(self) -> None:
+        """Stop the worker after the job it is on (nothing more is drawn) and wait for it,
+        so a failed run can remove the folder it writes into."""
+        if self._proc is not None:
+            try:
+                self._jobs.close()  # EOF: the worker stops
+            except OSError:
+                pass
+            self._proc.join()
+            self._result.close()
+            self._proc = None
+        elif self._thread is not None:
+            while True:  # drop what is still queued
+                try:
+                    self._queue.get_nowait()
+                except Exception:
+                    break
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
 
-def _plot_worker(send, args, kwargs) -> None:
-    """The forked plotting process: draw, then send ("ok", paths) or ("error", exception)."""
-    t0 = time.perf_counter()
-    try:
-        result = ("ok", [str(p) for p in save_plots(*args, **kwargs)])
-    except BaseException as exc:
+
+def _plot_worker(jobs, send, folder: str, parent_ends: tuple = ()) -> None:
+    """The forked plotting process: warm up, run the jobs until None (then send ("ok",
+    paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
+
+    ``parent_ends``: the main process's ends of the two pipes, inherited by the fork and
+    closed here (else the jobs pipe would never reach EOF)."""
+    import signal
+
+    for conn in parent_ends:
+        conn.close()
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    state = _PlotJobs()
+    state.warm_up()
+    while True:
+        try:
+            message = jobs.recv()
+        except (EOFError, OSError):
+            return  # cancelled
+        if message is None:
+            break
+        state.run(message)
+    if state.error is None:
+        result = ("ok", [str(p) for p in state.paths])
+    else:
+        exc = state.error
         try:
             import pickle
 
             pickle.loads(pickle.dumps(exc))
             result = ("error", exc)
         except Exception:
-            result = ("error", OutputError(f"plotting failed: {exc}", args[0]))
-    send.send((*result, time.perf_counter() - t0))
+            result = ("error", OutputError(f"plotting failed: {exc}", folder))
+    send.send((*result, state.seconds))
     send.close()
 
 
@@ -537,8 +694,13 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         raise
     plots = None
     try:
+        if opt.plots:  # started now: matplotlib's import and the layout overlap the fit
+            plots = BackgroundPlots(tmp)
+        times_s = np.arange(len(features)) / FRAME_RATE_HZ
         with timer.stage("inversion"):
             ema_pred = inversion_stage(inversion_model, features)
+        if plots is not None:
+            plots.coils_begin(times_s, ema_pred, reference)
         with timer.stage("calibration"):
             calibration, targets_m = calibration_stage(ema_pred, articulator)
         with timer.stage("analytic"):
@@ -547,6 +709,8 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         if opt.controls in ("physics", "both"):
             with timer.stage("fit"):
                 fit = fit_stage(articulator, targets_m, initial_qpos=qpos_an)
+            if plots is not None:
+                plots.activations(times_s, fit.activations, articulator.muscle_names)
             with timer.stage("simulation"):
                 sim = simulation_stage(articulator, fit.activations, qpos_init=fit.qpos[0],
                                        act_init=fit.activations[0])
@@ -558,11 +722,8 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         with timer.stage("report", show=False):  # its first part: what the plots need
             coils_an = _coil_positions_of_qpos(articulator, qpos_an)
             ema_sim = _simulated_ema(calibration, sim, coils_an, opt.controls)
-            if opt.plots:  # drawn in parallel while the video is rendered and encoded
-                plots = BackgroundPlots(tmp, np.arange(len(features)) / FRAME_RATE_HZ,
-                                        ema_pred, ema_sim,
-                                        None if fit is None else fit.activations,
-                                        articulator.muscle_names, reference)
+            if plots is not None:  # drawn in parallel while the video is rendered and encoded
+                plots.coils_finish(ema_sim)
         video_path = tmp / "animation.mp4" if opt.video else None
         n_video = 0
         if opt.video or opt.png_frames:
@@ -586,7 +747,7 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     except BaseException:
         if plots is not None:
             try:
-                plots.join()  # the worker writes into tmp: let it finish before removing
+                plots.cancel()  # the worker writes into tmp: let it stop before removing
             except BaseException:
                 pass
         shutil.rmtree(tmp, ignore_errors=True)

@@ -210,14 +210,38 @@ def test_plot_failure_while_rendering_leaves_nothing(model_dir, inputs, tmp_path
     if worker == "thread":
         monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
 
-    def broken(folder, *args, **kwargs):
+    def broken(self, folder, *args, **kwargs):
         (folder / "coil_trajectories.png").write_bytes(b"half")  # a half-written file
         raise RenderError("plotting failed (test)")
 
-    monkeypatch.setattr(pipeline, "save_plots", broken)
+    monkeypatch.setattr(pipeline.CoilFigure, "finish", broken)
     out = tmp_path / "p"
     assert _run([inputs / "feats.npy", "--model", model_dir, "--out", out, "--controls",
                  "analytic", "--size", "64x48", "--fps", "10", "--antialias", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert "plotting failed (test)" in err and "\n" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
+    """``sim-animate --no-video`` with the bundled (BiGRU) model in a fresh interpreter:
+    the outputs and plots are written, and the main process never imported torch, the
+    training package, pyrender, trimesh, imageio-ffmpeg or matplotlib (the plots are drawn
+    by the forked worker)."""
+    import subprocess
+    import sys
+
+    from artic_sim.resources import examples_dir
+
+    np.save(tmp_path / "f.npy", np.load(examples_dir() / "example_features.npy")[:40])
+    out = tmp_path / "run"
+    code = ("import sys; from artic_sim.cli import sim_animate; rc = sim_animate(sys.argv[1:]); "
+            "bad = [m for m in ('torch', 'training', 'pyrender', 'trimesh', 'imageio_ffmpeg', "
+            "'matplotlib') if m in sys.modules]; print('IMPORTED', bad); sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), "--out", str(out),
+                           "--no-video", "--quiet"], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    assert "IMPORTED []" in proc.stdout
+    assert {"coil_trajectories.png", "activations.png", "ema_pred.npy"} <= {
+        p.name for p in out.iterdir()}
+    assert np.load(out / "ema_pred.npy").shape == (40, 12)
