@@ -279,9 +279,9 @@ class ActivationFitter:
         # rate and this code (no CasADi construction when it holds them)
         self._balance, self._geometry, has_contacts = self._frame_functions(solver == "gn" and jit)
         self._newton = None  # Newton on the balance in C (None: in Python, step by step)
-        if self._balance.compiled:
+        if self._balance.compiled and self._geometry.compiled:
             try:
-                self._newton = _CompiledNewton(self._balance, self.nq, self.nu)
+                self._newton = _CompiledEquilibrium(self._balance, self._geometry, self.nq, self.nu)
             except AttributeError:
                 self._newton = None
         self.w_contact = float(w_contact) if has_contacts else 0.0
@@ -327,21 +327,15 @@ class ActivationFitter:
         """Hash of everything the compiled frame terms depend on: the compiled model, the
         coils, the frame period, the compiler flag and the source of the modules that build them."""
         import hashlib
-        from pathlib import Path
 
         import mujoco
-
-        import artic_sim.kinematics
-        import artic_sim.statics
 
         m = self.mj_model
         buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
         mujoco.mj_saveModel(m, None, buf)
         digest = hashlib.sha1(buf.tobytes())
         digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, ca.__version__)).encode())
-        for module in (artic_sim.kinematics, artic_sim.statics):
-            digest.update(Path(module.__file__).read_bytes())
-        digest.update(Path(__file__).read_bytes())
+        digest.update(_source_digest())
         return digest.hexdigest()[:20]
 
     def _frame_functions(self, compiled: bool):
@@ -359,13 +353,17 @@ class ActivationFitter:
             entry = json.loads(index.read_text())
             balance = CompiledFunction.from_library(**entry["balance"])
             geometry = CompiledFunction.from_library(**entry["geometry"])
-            if balance is not None and geometry is not None:
+            if (
+                balance is not None
+                and geometry is not None
+                and hasattr(geometry.library, f"artic_equilibrium_{geometry._name}")
+            ):
                 return balance, geometry, bool(entry["has_contacts"])
         except (OSError, ValueError, KeyError, TypeError):
             pass
         balance_fn, geometry_fn, has_contacts = self._symbolic_frame_functions()
-        balance = CompiledFunction(balance_fn, opt_flag=FRAME_OPT_FLAG, extra_c=_NEWTON_C)
-        geometry = CompiledFunction(geometry_fn, opt_flag=FRAME_OPT_FLAG)
+        balance = CompiledFunction(balance_fn, opt_flag=FRAME_OPT_FLAG)
+        geometry = CompiledFunction(geometry_fn, opt_flag=FRAME_OPT_FLAG, extra_c=_NEWTON_C)
         if balance.compiled and geometry.compiled:
             entry = {"balance": balance.library_entry(), "geometry": geometry.library_entry(), "has_contacts": has_contacts}
             try:
@@ -569,8 +567,8 @@ class ActivationFitter:
         contact gaps, d gap/dq); the geometry is evaluated only at the final posture.
         """
         if self._newton is not None:
-            q, ok, bal = self._newton(act, qpos_init, tol, 1e-8, max_iter)
-            return q, ok, bal + tuple(self._eval_geometry(q))
+            q, ok, terms, _ = self._newton(act, qpos_init, tol, 1e-8, max_iter)
+            return q, ok, terms
         q = np.array(qpos_init, dtype=float)
         for _ in range(max_iter):
             bal = self._eval_balance(q, act)
@@ -585,6 +583,19 @@ class ActivationFitter:
                 return q, False, bal + tuple(self._eval_geometry(q))
         terms = self._eval(q, act)
         return q, bool(np.max(np.abs(terms[0])) < 1e-8), terms
+
+    def _equilibrium_and_sensitivity(self, act, qpos_init, tol: float, max_iter: int = 20):
+        """:meth:`equilibrium_posture` and the sensitivity dq/da (nq, M) there (None on failure)."""
+        if self._newton is not None:
+            return self._newton(act, qpos_init, tol, 1e-8, max_iter)
+        q, ok, terms = self.equilibrium_posture(act, qpos_init, tol, max_iter)
+        sens = None
+        if ok:
+            try:
+                sens = -_solve(terms[1], terms[2])
+            except np.linalg.LinAlgError:
+                ok = False
+        return q, ok, terms, sens
 
     def _limit_violation(self, q):
         """Joint-range violation (nq,) in scaled units (mm for slides, rad for hinges), 0 inside."""
@@ -610,7 +621,7 @@ class ActivationFitter:
         """
         a = a0.copy()
         act_lo, act_hi = self._act_lo, self._act_hi
-        q, ok, terms = self.equilibrium_posture(a, q0, tol=self.eq_tol)
+        q, ok, terms, sens = self._equilibrium_and_sensitivity(a, q0, tol=self.eq_tol)
         if not ok:
             self.last_gn_failure = "no equilibrium at the starting activations"
             return None
@@ -622,8 +633,7 @@ class ActivationFitter:
         _, fq, fa, coil, jc, gap, jg = terms
         cost = self._cost(coil, target, a, a_prev, w_smooth, q, gap)
         for iters in range(1, self.max_iter + 1):
-            sens = -_solve(fq, fa)  # dq/da (nq, M)
-            jac = (w[:, None] * jc) @ sens  # weighted d coil / d a (2 n_coils, M)
+            jac = (w[:, None] * jc) @ sens  # sens: dq/da (nq, M)  # weighted d coil / d a (2 n_coils, M)
             res = (coil - target) * w
             h = jac.T @ jac
             h[diag] += w_reg
@@ -665,7 +675,9 @@ class ActivationFitter:
             while True:
                 a_new = np.minimum(np.maximum(a + alpha * step, act_lo), act_hi)
                 # first-order predictor of the new equilibrium, then Newton
-                q_new, ok, terms_new = self.equilibrium_posture(a_new, q + sens @ (a_new - a), tol=self.eq_tol)
+                q_new, ok, terms_new, sens_new = self._equilibrium_and_sensitivity(
+                    a_new, q + sens @ (a_new - a), tol=self.eq_tol
+                )
                 shrink = 0.5
                 if ok:
                     coil_new = terms_new[3]
@@ -688,7 +700,7 @@ class ActivationFitter:
                 return None
             decrease = cost - cost_new
             moved = float(np.abs(a_new - a).max())
-            a, q = a_new, q_new
+            a, q, sens = a_new, q_new, sens_new
             _, fq, fa, coil, jc, gap, jg = terms_new
             cost = cost_new
             if alpha == 1.0 and (moved < self.step_tol or decrease <= 1e-12 * max(1.0, cost)):
@@ -775,98 +787,137 @@ class ActivationFitter:
         )
 
 
-# Newton on the balance in C, compiled into the library of the generated balance function
-# (@NAME@): one call per equilibrium instead of one per Newton step
+# Newton on the balance in C, compiled into the library of the generated geometry function
+# (@NAME@) and calling the balance through a pointer: one call per equilibrium gives the
+# posture, the balance terms, the sensitivity dq/da and the geometry there
 _NEWTON_C = r"""
 #include <math.h>
-/* Newton on f(q) = balance(q, a, q1, q0, dyn) = 0 from q_init (n = nq): evaluates f, f_q, f_a
-   at every iterate, stops when max |f| < tol (returns 0), or after max_iter steps (0 when
-   max |f| < tol_final, else 1); -1: the balance failed, -2: NaN, -3: f_q singular.
-   f_q, f_a column-major; lu: n*n + n doubles; piv: n ints; n_eval: evaluations made. */
-int artic_equilibrium_@NAME@(int n, const double *q_init, const double *a, const double *q1,
-                             const double *q0, const double *dyn, double tol, double tol_final,
-                             int max_iter, double *q, double *f, double *fq, double *fa,
-                             long long int *iw, double *w, double *lu, int *piv, int *n_eval) {
+typedef int (*artic_casadi_fn)(const double **arg, double **res, long long int *iw, double *w, int mem);
+
+static int artic_lu(int n, double *lu, int *piv) {  /* in place, partial pivoting, rows swapped whole */
+    int i, j, k;
+    for (k = 0; k < n; ++k) {
+        int p = k;
+        double best = fabs(lu[k + k * n]);
+        for (i = k + 1; i < n; ++i) {
+            double v = fabs(lu[i + k * n]);
+            if (v > best) { best = v; p = i; }
+        }
+        if (!(best > 0.0)) return -3;
+        piv[k] = p;
+        if (p != k)
+            for (j = 0; j < n; ++j) { double t = lu[k + j * n]; lu[k + j * n] = lu[p + j * n]; lu[p + j * n] = t; }
+        for (i = k + 1; i < n; ++i) {
+            double l = lu[i + k * n] / lu[k + k * n];
+            lu[i + k * n] = l;
+            for (j = k + 1; j < n; ++j) lu[i + j * n] -= l * lu[k + j * n];
+        }
+    }
+    return 0;
+}
+
+static void artic_lu_solve(int n, const double *lu, const int *piv, double *x) {
+    int i, j, k;
+    for (k = 0; k < n; ++k) {
+        int p = piv[k];
+        if (p != k) { double t = x[k]; x[k] = x[p]; x[p] = t; }
+    }
+    for (i = 0; i < n; ++i) {
+        double s = x[i];
+        for (j = 0; j < i; ++j) s -= lu[i + j * n] * x[j];
+        x[i] = s;
+    }
+    for (i = n - 1; i >= 0; --i) {
+        double s = x[i];
+        for (j = i + 1; j < n; ++j) s -= lu[i + j * n] * x[j];
+        x[i] = s / lu[i + i * n];
+    }
+}
+
+/* Newton on f(q) = balance(q, a, q1, q0, dyn) = 0 from q_init (n = nq, nu activations):
+   evaluates f, f_q, f_a at every iterate, stops when max |f| < tol (0), or after max_iter
+   steps (0 when max |f| < tol_final, else 1); -1: a function failed, -2: NaN, -3: f_q
+   singular. Then sens = -f_q^-1 f_a and the geometry (coil, jc, gap, jg) at the posture.
+   Matrices column-major; lu: n*n + n doubles; piv: n ints; n_eval: balance evaluations. */
+int artic_equilibrium_@NAME@(void *balance_fn, long long int *biw, double *bw, long long int *giw,
+                             double *gw, int n, int nu, const double *q_init, const double *a,
+                             const double *q1, const double *q0, const double *dyn, double tol,
+                             double tol_final, int max_iter, double *q, double *f, double *fq,
+                             double *fa, double *sens, double *coil, double *jc, double *gap,
+                             double *jg, double *lu, int *piv, int *n_eval) {
+    artic_casadi_fn balance = (artic_casadi_fn)balance_fn;
     const double *arg[5];
-    double *res[3];
+    double *res[4];
     double *dx = lu + n * n;
-    int i, j, k, it;
+    int i, j, it, rc = 1;
     for (i = 0; i < n; ++i) q[i] = q_init[i];
     arg[0] = q; arg[1] = a; arg[2] = q1; arg[3] = q0; arg[4] = dyn;
     res[0] = f; res[1] = fq; res[2] = fa;
     *n_eval = 0;
     for (it = 0;; ++it) {
         double fmax = 0.0;
-        if (@NAME@(arg, res, iw, w, 0)) return -1;
+        if (balance(arg, res, biw, bw, 0)) return -1;
         ++*n_eval;
         for (i = 0; i < n; ++i) {
             double v = fabs(f[i]);
             if (v != v) return -2;
             if (v > fmax) fmax = v;
         }
-        if (fmax < tol) return 0;
-        if (it >= max_iter) return fmax < tol_final ? 0 : 1;
+        if (fmax < tol) { rc = 0; break; }
+        if (it >= max_iter) { rc = fmax < tol_final ? 0 : 1; break; }
         for (i = 0; i < n * n; ++i) lu[i] = fq[i];
-        for (k = 0; k < n; ++k) {  /* LU with partial pivoting (rows swapped whole) */
-            int p = k;
-            double best = fabs(lu[k + k * n]);
-            for (i = k + 1; i < n; ++i) {
-                double v = fabs(lu[i + k * n]);
-                if (v > best) { best = v; p = i; }
-            }
-            if (!(best > 0.0)) return -3;
-            piv[k] = p;
-            if (p != k)
-                for (j = 0; j < n; ++j) { double t = lu[k + j * n]; lu[k + j * n] = lu[p + j * n]; lu[p + j * n] = t; }
-            for (i = k + 1; i < n; ++i) {
-                double l = lu[i + k * n] / lu[k + k * n];
-                lu[i + k * n] = l;
-                for (j = k + 1; j < n; ++j) lu[i + j * n] -= l * lu[k + j * n];
-            }
-        }
+        if (artic_lu(n, lu, piv)) return -3;
         for (i = 0; i < n; ++i) dx[i] = f[i];
-        for (k = 0; k < n; ++k) {
-            int p = piv[k];
-            if (p != k) { double t = dx[k]; dx[k] = dx[p]; dx[p] = t; }
-        }
-        for (i = 0; i < n; ++i) {
-            double s = dx[i];
-            for (j = 0; j < i; ++j) s -= lu[i + j * n] * dx[j];
-            dx[i] = s;
-        }
-        for (i = n - 1; i >= 0; --i) {
-            double s = dx[i];
-            for (j = i + 1; j < n; ++j) s -= lu[i + j * n] * dx[j];
-            dx[i] = s / lu[i + i * n];
-        }
+        artic_lu_solve(n, lu, piv, dx);
         for (i = 0; i < n; ++i) {
             q[i] -= dx[i];
             if (!isfinite(q[i])) return -2;
         }
     }
+    arg[0] = q;
+    res[0] = coil; res[1] = jc; res[2] = gap; res[3] = jg;
+    if (@NAME@(arg, res, giw, gw, 0)) return -1;
+    for (i = 0; i < n * n; ++i) lu[i] = fq[i];
+    if (artic_lu(n, lu, piv)) return -3;
+    for (j = 0; j < nu; ++j) {
+        for (i = 0; i < n; ++i) sens[i + j * n] = -fa[i + j * n];
+        artic_lu_solve(n, lu, piv, sens + j * n);
+    }
+    return rc;
 }
 """
 
 
-class _CompiledNewton:
-    """ctypes front of ``artic_equilibrium_*`` (:data:`_NEWTON_C`) in the balance's library."""
+class _CompiledEquilibrium:
+    """ctypes front of ``artic_equilibrium_*`` (:data:`_NEWTON_C`) in the geometry's library."""
 
-    def __init__(self, balance: CompiledFunction, nq: int, nu: int):
+    def __init__(self, balance: CompiledFunction, geometry: CompiledFunction, nq: int, nu: int):
         import ctypes
 
-        fn = getattr(balance.library, f"artic_equilibrium_{balance._name}")
+        fn = getattr(geometry.library, f"artic_equilibrium_{geometry._name}")
         ptr = ctypes.c_void_p
-        fn.argtypes = [ctypes.c_int] + [ptr] * 5 + [ctypes.c_double, ctypes.c_double, ctypes.c_int] + [ptr] * 9
+        fn.argtypes = ([ptr] * 5 + [ctypes.c_int] * 2 + [ptr] * 5 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
+                       + [ptr] * 12)
         fn.restype = ctypes.c_int
         self._fn = fn
         self.nq, self.nu = nq, nu
+        (n_coil, _), (n_gap, _) = geometry.out_shapes[0], geometry.out_shapes[2]
         self.q_init, self.a, self.q1, self.q0, self.dyn = np.zeros(nq), np.zeros(nu), np.zeros(nq), np.zeros(nq), np.zeros(1)
         self.q, self.f, self.fq, self.fa = np.zeros(nq), np.zeros(nq), np.zeros(nq * nq), np.zeros(nq * nu)
+        self.sens = np.zeros(nq * nu)
+        self.coil, self.jc = np.zeros(n_coil), np.zeros(n_coil * nq)
+        self.gap, self.jg = np.zeros(n_gap), np.zeros(n_gap * nq)
         self.lu, self.piv, self.n_eval = np.zeros(nq * nq + nq), np.zeros(nq, dtype=np.intc), np.zeros(1, dtype=np.intc)
-        arrays = (self.q_init, self.a, self.q1, self.q0, self.dyn, self.q, self.f, self.fq, self.fa,
-                  balance._iw, balance._w, self.lu, self.piv, self.n_eval)
-        self._ptrs = [arr.ctypes.data for arr in arrays]
-        self._balance = balance  # keeps the work buffers alive
+        balance_ptr = ctypes.cast(getattr(balance.library, balance._name), ctypes.c_void_p).value
+        self._head = [balance_ptr, balance._iw.ctypes.data, balance._w.ctypes.data,
+                      geometry._iw.ctypes.data, geometry._w.ctypes.data]
+        inputs = (self.q_init, self.a, self.q1, self.q0, self.dyn)
+        outputs = (self.q, self.f, self.fq, self.fa, self.sens, self.coil, self.jc, self.gap, self.jg,
+                   self.lu, self.piv, self.n_eval)
+        self._in_ptrs = [arr.ctypes.data for arr in inputs]
+        self._out_ptrs = [arr.ctypes.data for arr in outputs]
+        self._keep = (balance, geometry)  # the work buffers and libraries stay alive
+        self._shapes = (n_coil, n_gap)
 
     def set_history(self, q1, q0, dynamic: float) -> None:
         self.q1[:] = q1
@@ -874,14 +925,24 @@ class _CompiledNewton:
         self.dyn[0] = dynamic
 
     def __call__(self, act, qpos_init, tol: float, tol_final: float, max_iter: int):
-        """(qpos (nq,), converged, (f, f_q, f_a) at qpos) (copies)."""
+        """(qpos (nq,), converged, (f, f_q, f_a, coil, d coil/dq, gaps, d gap/dq), dq/da (nq, M)), copies."""
         self.q_init[:] = qpos_init
         self.a[:] = act
-        p = self._ptrs
-        rc = self._fn(self.nq, p[0], p[1], p[2], p[3], p[4], tol, tol_final, max_iter, *p[5:])
-        n = self.nq
-        terms = (self.f.copy(), self.fq.reshape(n, n, order="F").copy(), self.fa.reshape(n, self.nu, order="F").copy())
-        return self.q.copy(), rc == 0, terms
+        h, i = self._head, self._in_ptrs
+        rc = self._fn(h[0], h[1], h[2], h[3], h[4], self.nq, self.nu, i[0], i[1], i[2], i[3], i[4],
+                      tol, tol_final, max_iter, *self._out_ptrs)
+        n, nu = self.nq, self.nu
+        n_coil, n_gap = self._shapes
+        terms = (
+            self.f.copy(),
+            self.fq.reshape(n, n, order="F").copy(),
+            self.fa.reshape(n, nu, order="F").copy(),
+            self.coil.copy(),
+            self.jc.reshape(n_coil, n, order="F").copy(),
+            self.gap.copy(),
+            self.jg.reshape(n_gap, n, order="F").copy(),
+        )
+        return self.q.copy(), rc == 0, terms, self.sens.reshape(n, nu, order="F").copy()
 
 
 # the box QP of :func:`box_quadratic` in C: a primal active-set method (that of
@@ -1140,6 +1201,25 @@ def box_quadratic_active_set(h, g, lower, upper, max_iter: int = 100) -> np.ndar
     return np.clip(x, lower, upper)
 
 
+def _source_digest() -> bytes:
+    """Hash of the source of this module, artic_sim.statics and artic_sim.kinematics as
+    imported (read once per process, so the key matches the code running, not a later edit)."""
+    global _SOURCE_DIGEST
+    if _SOURCE_DIGEST is None:
+        import hashlib
+        from pathlib import Path
+
+        import artic_sim.kinematics
+        import artic_sim.statics
+
+        digest = hashlib.sha1()
+        for path in (artic_sim.kinematics.__file__, artic_sim.statics.__file__, __file__):
+            digest.update(Path(path).read_bytes())
+        _SOURCE_DIGEST = digest.digest()
+    return _SOURCE_DIGEST
+
+
+_SOURCE_DIGEST = None  # filled at import (end of module)
 _FITTERS = {}  # (id(mj_model), coil ids, options) -> (mj_model, ActivationFitter): see cached_fitter
 
 
@@ -1244,3 +1324,6 @@ def save_fit(out_dir, result: FitResult, extra_summary: Optional[dict] = None) -
             if tmp.exists():
                 tmp.unlink()
     return summary
+
+
+_source_digest()  # the code as imported: see _source_digest
