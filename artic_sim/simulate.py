@@ -40,7 +40,8 @@ class SimulationResult:
         muscle_activation: (T, M) float64 the muscles' activation state (after dynamics).
         frame_rate_hz: the frame rate.
         substeps: MuJoCo steps per frame.
-        max_contact_penetration_m: deepest contact penetration seen over the run, m (>= 0).
+        max_contact_penetration_m: deepest contact penetration over the run, m (>= 0),
+            sampled at each frame's last MuJoCo step.
         vertices_m: mesh-vertex trajectories {part: (T, V_part, 3)} m from
             ``artic_sim.meshes`` when asked for (``with_vertices=True``), else None.
     """
@@ -170,10 +171,9 @@ def simulate(
     deepest = 0.0
     for k in range(T):
         data.ctrl[:] = a[k]
-        for _ in range(n_sub):
-            mujoco.mj_step(m, data)
-            if data.ncon:
-                deepest = max(deepest, -float(np.min(data.contact.dist[: data.ncon])))
+        mujoco.mj_step(m, data, n_sub)
+        if data.ncon:  # contacts of the frame's last step (penetration sampled at the frame rate)
+            deepest = max(deepest, -float(np.min(data.contact.dist[: data.ncon])))
         # mj_step leaves positions-dependent quantities one substep behind qpos: refresh them
         mujoco.mj_kinematics(m, data)
         mujoco.mj_comPos(m, data)
