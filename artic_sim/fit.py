@@ -602,14 +602,18 @@ class ActivationFitter:
         return (q - np.minimum(np.maximum(q, self.q_lo), self.q_hi)) / self.q_scale
 
     def _cost(self, coil, target, a, a_prev, w_smooth, q, gap=None):
+        return self._cost_terms(coil, target, a, a_prev, w_smooth, q, gap)[0]
+
+    def _cost_terms(self, coil, target, a, a_prev, w_smooth, q, gap=None):
+        """(cost, weighted coil residual (2 n_coils,), joint-range violation (nq,)) at a point."""
         r = (coil - target) * self._residual_weights
-        v = self._limit_violation(q)
+        v = (q - np.minimum(np.maximum(q, self.q_lo), self.q_hi)) / self.q_scale
         da = a - a_prev
         cost = r @ r + self.w_effort * (a @ a) + w_smooth * (da @ da) + self.w_limit * (v @ v)
         if gap is not None:
             p = np.minimum(gap, 0.0)
             cost += self.w_contact * (p @ p)
-        return float(cost)
+        return float(cost), r, v
 
     def _fit_frame_gn(self, target, a_prev, w_smooth, q0, a0):
         """Reduced Gauss-Newton in ``a``; None when it fails (the caller falls back to IPOPT).
@@ -631,14 +635,14 @@ class ActivationFitter:
         iters = 0
         converged = False
         _, fq, fa, coil, jc, gap, jg = terms
-        cost = self._cost(coil, target, a, a_prev, w_smooth, q, gap)
+        cost, res, viol = self._cost_terms(coil, target, a, a_prev, w_smooth, q, gap)
+        wcol = w[:, None]
+        box = box_quadratic
         for iters in range(1, self.max_iter + 1):
-            jac = (w[:, None] * jc) @ sens  # sens: dq/da (nq, M)  # weighted d coil / d a (2 n_coils, M)
-            res = (coil - target) * w
+            jac = (wcol * jc) @ sens  # sens: dq/da (nq, M); weighted d coil / d a (2 n_coils, M)
             h = jac.T @ jac
             h[diag] += w_reg
             g = -(jac.T @ res) - self.w_effort * a - w_smooth * (a - a_prev)
-            viol = self._limit_violation(q)
             outside = viol != 0.0
             if outside.any():
                 rows = sens[outside] / self.q_scale[outside, None]
@@ -651,7 +655,8 @@ class ActivationFitter:
                 rows = gap_rows[inside]
                 h += self.w_contact * (rows.T @ rows)
                 g -= self.w_contact * (rows.T @ gap[inside])
-            step = box_quadratic(h, g, act_lo - a, act_hi - a)
+            lower, upper = act_lo - a, act_hi - a
+            step = box(h, g, lower, upper)
             slope = -2.0 * float(g @ step)  # directional derivative of the cost
             if self.w_contact and gap.size:
                 # pairs the step would drive into contact: their (linearised) penalty joins
@@ -664,7 +669,7 @@ class ActivationFitter:
                     rows = gap_rows[entering]
                     h2 = h + self.w_contact * (rows.T @ rows)
                     g2 = g - self.w_contact * (rows.T @ gap[entering])
-                    step2 = box_quadratic(h2, g2, act_lo - a, act_hi - a)
+                    step2 = box(h2, g2, lower, upper)
                     slope2 = -2.0 * float(g @ step2)
                     if slope2 < 0.0:
                         step, slope = step2, slope2
@@ -680,8 +685,9 @@ class ActivationFitter:
                 )
                 shrink = 0.5
                 if ok:
-                    coil_new = terms_new[3]
-                    cost_new = self._cost(coil_new, target, a_new, a_prev, w_smooth, q_new, terms_new[5])
+                    cost_new, res_new, viol_new = self._cost_terms(
+                        terms_new[3], target, a_new, a_prev, w_smooth, q_new, terms_new[5]
+                    )
                     if cost_new <= cost + 1e-4 * alpha * slope:
                         break
                     # minimiser of the quadratic through cost, slope and cost_new, kept in [0.1, 0.5]
@@ -700,7 +706,7 @@ class ActivationFitter:
                 return None
             decrease = cost - cost_new
             moved = float(np.abs(a_new - a).max())
-            a, q, sens = a_new, q_new, sens_new
+            a, q, sens, res, viol = a_new, q_new, sens_new, res_new, viol_new
             _, fq, fa, coil, jc, gap, jg = terms_new
             cost = cost_new
             if alpha == 1.0 and (moved < self.step_tol or decrease <= 1e-12 * max(1.0, cost)):
@@ -712,7 +718,7 @@ class ActivationFitter:
             if (
                 self.gn_budget is not None
                 and iters >= self.gn_budget
-                and np.max(np.abs(self._limit_violation(q))) <= self.limit_tol
+                and np.abs(viol).max() <= self.limit_tol
                 and (gap.size == 0 or gap.min() >= -self.contact_tol_mm)
             ):
                 converged = True  # the budget is spent: every step taken decreased the objective
@@ -720,7 +726,7 @@ class ActivationFitter:
         if not converged:
             self.last_gn_failure = f"not converged in {self.max_iter} iterations"
             return None
-        if np.max(np.abs(self._limit_violation(q))) > self.limit_tol:
+        if np.abs(viol).max() > self.limit_tol:
             self.last_gn_failure = "the equilibrium posture leaves the joint ranges"
             return None
         q = np.clip(q, self.q_lo, self.q_hi)  # within limit_tol: the joint limit holds the rest
@@ -1071,11 +1077,11 @@ def _box_quadratic_c(h, g, lower, upper, max_iter: int = 100):
     """:func:`box_quadratic` by the compiled active-set method; None when it is not available
     or does not finish (not positive definite, ``max_iter`` passes). Not thread-safe: the
     arguments are copied into buffers kept per problem size."""
-    fn = _box_qp_compiled()
+    fn = _box_qp_lib[0] if _box_qp_lib is not None else _box_qp_compiled()
     if fn is None:
         return None
     n = g.shape[0]
-    if h.shape != (n, n) or lower.shape != (n,) or upper.shape != (n,):
+    if h.shape != (n, n) or np.shape(lower) != (n,) or np.shape(upper) != (n,):
         return None
     bufs = _box_qp_buffers.get(n)
     if bufs is None:
@@ -1114,12 +1120,12 @@ def box_quadratic(h, g, lower, upper, max_iter: int = 8) -> np.ndarray:
     compiler is available, the same active-set method compiled (a few microseconds for
     M = 16) runs first and the passes above only when it does not finish.
     """
-    lower = np.asarray(lower, float)
-    upper = np.asarray(upper, float)
     if _USE_COMPILED_BOX_QP:
         x = _box_quadratic_c(h, g, lower, upper, max_iter=100 + 4 * g.shape[0])
         if x is not None:
             return x
+    lower = np.asarray(lower, float)
+    upper = np.asarray(upper, float)
     # -1: at lower, 0: free, +1: at upper; warm start from the bounds the gradient pushes against
     state = np.where((lower >= 0) & (g <= 0), -1, np.where((upper <= 0) & (g >= 0), 1, 0))
     eps = 1e-10 * (1.0 + np.abs(g).max(initial=0.0))
@@ -1289,7 +1295,8 @@ def fit_ema(model, ema_cm, calibration=None, **options):
 
 
 def save_fit(out_dir, result: FitResult, extra_summary: Optional[dict] = None) -> dict:
-    """Write activations.npy (T, M), qpos.npy (T, nq), residual_mm.npy (T, 6), unreachable.npy (T,)
+    """Write activations.npy (T, M), controls.npy (T, M) (the muscle controls that reproduce
+    them, :attr:`FitResult.controls`), qpos.npy (T, nq), residual_mm.npy (T, 6), unreachable.npy (T,)
     and summary.json into ``out_dir``; every file is written to a temporary name first and
     renamed only when all are written. Returns the summary."""
     import json
@@ -1303,6 +1310,7 @@ def save_fit(out_dir, result: FitResult, extra_summary: Optional[dict] = None) -
         summary.update(extra_summary)
     arrays = {
         "activations.npy": np.asarray(result.activations, np.float32),
+        "controls.npy": np.asarray(result.activations if result.controls is None else result.controls, np.float64),
         "qpos.npy": np.asarray(result.qpos, np.float64),
         "residual_mm.npy": np.asarray(result.residual_mm, np.float32),
         "unreachable.npy": np.asarray(result.unreachable, bool),

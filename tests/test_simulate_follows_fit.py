@@ -56,3 +56,21 @@ def test_fitted_activations_stay_within_one_frames_reach(fitted):
     ok = fit.success[1:] & fit.success[:-1]
     a = fit.activations[1:]
     assert np.all((a >= lo - 1e-12) & (a <= hi + 1e-12) | ~ok[:, None])
+
+
+@pytest.mark.slow
+def test_artic_simulate_on_a_fit_folder_uses_its_controls(fitted, tmp_path):
+    """``artic simulate FIT_DIR`` runs the fit's controls.npy from its first posture and
+    activation state: the simulated activations are the fitted ones."""
+    from artic_sim import cli
+    from artic_sim.fit import save_fit
+
+    model, fit = fitted
+    save_fit(tmp_path / "fit", fit)
+    assert (tmp_path / "fit" / "controls.npy").is_file()
+    assert cli.main(["simulate", str(tmp_path / "fit"), "--out", str(tmp_path / "sim"), "--no-vertices"]) == 0
+    with np.load(tmp_path / "sim" / "simulation.npz") as z:
+        act, qpos = z["muscle_activation"], z["qpos"]
+    assert np.abs(act - fit.activations).max() < ACTIVATION_TOL
+    rmse = coil_rmse_mm(model.coil_positions_at_m(qpos), model.coil_positions_at_m(fit.qpos))
+    assert rmse.max() < FOLLOW_RMSE_MM, rmse

@@ -7,7 +7,8 @@ HELP = "forward-simulate muscle activations (T, M) at 200 Hz: coil, qpos (and me
 
 def add_arguments(parser) -> None:
     parser.add_argument("activations", metavar="ACTIVATIONS",
-                        help="(T, M) activations in [0, 1]: a .npy file, or a fit output folder with activations.npy")
+                        help="(T, M) muscle controls in [0, 1]: a .npy file, or a fit output folder (its controls.npy, "
+                             "which reproduce its activations.npy through MuJoCo's activation dynamics)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output folder (simulation.npz, summary.json)")
     parser.add_argument("--model", default=None, metavar="MJCF", help="articulator scene (default: bundled)")
     parser.add_argument("--frame-rate", type=float, default=200.0, metavar="HZ", help="frame rate of ACTIVATIONS")
@@ -26,7 +27,7 @@ def _read_activations(path):
 
     p = Path(path)
     if p.is_dir():
-        p = p / "activations.npy"
+        p = p / "controls.npy" if (p / "controls.npy").is_file() else p / "activations.npy"
     if not p.is_file():
         raise DataError("no such activations file", p)
     try:
@@ -65,6 +66,14 @@ def run(args) -> int:
         if q.ndim != 2 or q.shape[1] != model.nq or q.shape[0] != acts.shape[0] or not np.all(np.isfinite(q)):
             raise DataError(f"postures must be finite with shape ({acts.shape[0]}, {model.nq}), got {q.shape}", fit_qpos)
         qpos_init, act_init = q[0].astype(np.float64), acts[0]
+        fit_acts = path.parent / "activations.npy"
+        if path.name == "controls.npy" and fit_acts.is_file():
+            # the muscles start in the fit's first activation state (the controls reproduce the rest)
+            try:
+                a0 = np.load(fit_acts, allow_pickle=False)
+            except (ValueError, OSError, EOFError) as exc:
+                raise DataError(f"not a readable .npy file ({exc})", fit_acts) from None
+            act_init = check_activations(a0, model.n_muscles, fit_acts)[0]
 
     t0 = time.perf_counter()
     try:
