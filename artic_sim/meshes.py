@@ -42,7 +42,9 @@ _TEETH = re.compile(r"teeth|tooth|incis|dent", re.I)
 # tessellation: modest, because the renderer is usually Mesa's CPU rasteriser, whose cost
 # (with multisampling especially) grows with the triangle count; the smooth normals hide
 # the facets at video sizes
-CAPSULE_COUNT = (16, 8)  # trimesh capsule: (around, rings per end) -> 256 triangles
+CAPSULE_COUNT = (12, 8)  # trimesh capsule: (around, rings) -> 192 triangles (was (16, 8),
+# 256: capsules were ~3/4 of the triangles a CPU rasteriser sets up per view; (12, 8) keeps
+# the exact radius on both axes, which (12, 6) and (x, 4) do not, and round silhouettes)
 CYLINDER_SECTIONS = 16
 SPHERE_SUBDIVISIONS = 2  # icosphere: 320 triangles
 ELLIPSOID_SUBDIVISIONS = 2

@@ -712,7 +712,10 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
             if plots is not None:
                 plots.activations(times_s, fit.activations, articulator.muscle_names)
             with timer.stage("simulation"):
-                sim = simulation_stage(articulator, fit.activations, qpos_init=fit.qpos[0],
+                # the controls whose activation dynamics reproduce the fitted activations
+                # (FitResult.controls; the activations themselves for a fit without them)
+                controls = fit.activations if fit.controls is None else fit.controls
+                sim = simulation_stage(articulator, controls, qpos_init=fit.qpos[0],
                                        act_init=fit.activations[0])
         rows = {}
         if sim is not None:

@@ -50,6 +50,9 @@ _SOFT = re.compile(r"velum|uvula|pharyn|soft", re.I)
 COIL_RGBA = (1.0, 0.85, 0.1, 1.0)  # the model's coil sites
 TARGET_RGBA = (0.1, 0.9, 0.3, 1.0)  # coil targets
 BACKGROUND_RGB = (0.12, 0.13, 0.16)
+# coil and target markers: icospheres of 80 triangles (a few pixels across; 320 triangles
+# each, 12 markers a view, were a quarter of the triangles set up per view)
+MARKER_SUBDIVISIONS = 1
 
 
 @dataclass(frozen=True)
@@ -479,7 +482,8 @@ class Renderer:
         span = np.ptp(np.vstack(list(self.meshes.posed_vertices_m(
             self.meshes.home_qpos).values())), axis=0).max()
         self._marker_radius = 0.012 * span
-        sphere = trimesh.creation.icosphere(subdivisions=2, radius=self._marker_radius)
+        sphere = trimesh.creation.icosphere(subdivisions=MARKER_SUBDIVISIONS,
+                                            radius=self._marker_radius)
         self._sphere_v = np.asarray(sphere.vertices, dtype=np.float32)
         self._sphere_f = np.asarray(sphere.faces, dtype=np.int32)
         self._coil_material = self._material(COIL_RGBA)
