@@ -294,20 +294,33 @@ class CoilFigure:
         for ax in self.axes[-1]:
             ax.set_xlabel("time (s)")
         fig.suptitle("coil trajectories (EMA space)")
+        self._set_ranges(self.traces)
+        # one draw now (in the worker, during the fit): creates the tick artists and lays
+        # out every text, so the final draw in finish() costs about half
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    def finish(self, folder, ema_sim_cm: dict) -> Path:
-        """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
-        for c, ax in enumerate(self.axes.ravel()):
-            traces = list(self.traces[c])
-            for (name, ema), colour in zip(ema_sim_cm.items(), ("tab:red", "tab:blue")):
-                ax.plot(self.times_s, ema[:, c], color=colour, lw=1.0, label=name)
-                traces.append(np.asarray(ema[:, c]))
+        FigureCanvasAgg(fig).draw()
+
+    def _set_ranges(self, traces_per_axis: list) -> None:
+        """y range of each panel: its traces' range padded by 5 %, with round ticks."""
+        for ax, traces in zip(self.axes.ravel(), traces_per_axis):
             allv = np.concatenate(traces)
             allv = allv[np.isfinite(allv)]
             lo, hi = (float(allv.min()), float(allv.max())) if len(allv) else (0.0, 1.0)
             pad = 0.05 * (hi - lo) if hi > lo else 0.05
             ax.set_ylim(lo - pad, hi + pad)
             ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
+
+    def finish(self, folder, ema_sim_cm: dict) -> Path:
+        """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
+        all_traces = []
+        for c, ax in enumerate(self.axes.ravel()):
+            traces = list(self.traces[c])
+            for (name, ema), colour in zip(ema_sim_cm.items(), ("tab:red", "tab:blue")):
+                ax.plot(self.times_s, ema[:, c], color=colour, lw=1.0, label=name)
+                traces.append(np.asarray(ema[:, c]))
+            all_traces.append(traces)
+        self._set_ranges(all_traces)
         self.axes[0, 0].legend(fontsize=7, loc="best")
         return _save_figure(self.fig, Path(folder) / "coil_trajectories.png")
 
