@@ -72,10 +72,13 @@ from artic_sim.statics import Statics
 
 XZ = (0, 2)  # midsagittal components of a model-frame position (x anterior, z superior)
 M_TO_MM = 1000.0
-# gcc optimisation of the compiled frame terms: -O3 fits no faster than -O1 (A/B on the
-# bundled clip, 1.12 vs 1.09 ms per frame) and takes ~60 s instead of ~8 s to compile once
-# (cached by source hash in ~/.cache/artic_sim)
-FRAME_OPT_FLAG = "-O1"
+# gcc flags of the compiled frame terms, compiled once per model and machine (cached by
+# source hash and CPU in ~/.cache/artic_sim). The balance (~12 evaluations per frame):
+# -O2 -march=native evaluates it in 8.3 us instead of 12.5 us at -O1 (-O2 alone 11.7 us),
+# ~13 s to compile instead of ~6 s. The geometry (~3 per frame): -O1 -march=native 16.1 us
+# (-O1 17.6 us; -O2 -march=native 12.2 us but ~30 s to compile)
+FRAME_OPT_FLAG = "-O2 -march=native"
+GEOMETRY_OPT_FLAG = "-O1 -march=native"
 _USE_COMPILED_BOX_QP = True  # box_quadratic tries the compiled active-set method first
 DEFAULT_UNREACHABLE_MM = 5.0  # mm: a coil this far off its target is outside what the model can reach
 # Gauss-Newton iterations per frame by default: chosen by residual at equal speed on the
@@ -334,7 +337,7 @@ class ActivationFitter:
         buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
         mujoco.mj_saveModel(m, None, buf)
         digest = hashlib.sha1(buf.tobytes())
-        digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, ca.__version__)).encode())
+        digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, GEOMETRY_OPT_FLAG, ca.__version__)).encode())
         digest.update(_source_digest())
         return digest.hexdigest()[:20]
 
@@ -363,7 +366,7 @@ class ActivationFitter:
             pass
         balance_fn, geometry_fn, has_contacts = self._symbolic_frame_functions()
         balance = CompiledFunction(balance_fn, opt_flag=FRAME_OPT_FLAG)
-        geometry = CompiledFunction(geometry_fn, opt_flag=FRAME_OPT_FLAG, extra_c=_NEWTON_C)
+        geometry = CompiledFunction(geometry_fn, opt_flag=GEOMETRY_OPT_FLAG, extra_c=_NEWTON_C)
         if balance.compiled and geometry.compiled:
             entry = {"balance": balance.library_entry(), "geometry": geometry.library_entry(), "has_contacts": has_contacts}
             try:

@@ -433,6 +433,18 @@ class CompiledFunction:
         return flat if cols == 1 else flat.reshape(cols, rows).T
 
 
+def _machine_tag() -> str:
+    """The CPU's model and feature flags (what ``-march=native`` compiles for), for cache keys."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = [ln for ln in fh if ln.startswith(("model name", "flags"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return platform.machine() + platform.processor()
+
+
 def casadi_cache_dir():
     """Folder of the compiled CasADi functions (``$ARTIC_SIM_CACHE``, default ~/.cache/artic_sim/casadi)."""
     import os
@@ -443,6 +455,8 @@ def casadi_cache_dir():
 
 def compile_c_library(src: str, name: str, opt_flag: str = "-O2", cache_dir=None):
     """C source -> loaded ctypes.CDLL (gcc, shared library cached by source hash), or None
+    (``opt_flag``: the compiler flags, space separated; with ``-march=native`` the cache key
+    includes this CPU's model and features)
     when no C compiler is available, ``ARTIC_SIM_NO_JIT=1``, or compiling fails."""
     import ctypes
     import hashlib
@@ -455,7 +469,9 @@ def compile_c_library(src: str, name: str, opt_flag: str = "-O2", cache_dir=None
     compiler = shutil.which("gcc") or shutil.which("cc")
     if compiler is None or os.environ.get("ARTIC_SIM_NO_JIT") == "1":
         return None
-    key = hashlib.sha1((src + opt_flag).encode()).hexdigest()[:16]
+    flags = opt_flag.split()
+    tag = _machine_tag() if any("native" in f for f in flags) else ""  # -march=native: this CPU only
+    key = hashlib.sha1((src + opt_flag + tag).encode()).hexdigest()[:16]
     cache = Path(cache_dir) if cache_dir else casadi_cache_dir()
     lib_path = cache / f"{name}_{key}.so"
     try:
@@ -466,7 +482,7 @@ def compile_c_library(src: str, name: str, opt_flag: str = "-O2", cache_dir=None
                 c_file.write_text(src)
                 so_tmp = Path(tmp) / f"{name}.so"
                 subprocess.run(
-                    [compiler, opt_flag, "-shared", "-fPIC", "-o", str(so_tmp), str(c_file), "-lm"],
+                    [compiler, *flags, "-shared", "-fPIC", "-o", str(so_tmp), str(c_file), "-lm"],
                     check=True,
                     capture_output=True,
                     timeout=600,
