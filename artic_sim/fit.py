@@ -768,6 +768,10 @@ class ActivationFitter:
                 a_start = self.holding_activations(q_start) if a_init is None else np.asarray(a_init, float)
             else:
                 q_start, a_start = qpos[k - 1], acts[k - 1]
+                if k >= 2 and success[k - 2]:
+                    # Newton's first guess of the posture: the motion continues (~1 balance
+                    # evaluation fewer per frame; the equilibrium found is the same)
+                    q_start = qpos[k - 1] + (qpos[k - 1] - qpos[k - 2])
             if restart or k == 0:
                 self.set_history(None)  # a first frame (or a restart) is static
                 self.set_activation_range(None)
