@@ -101,6 +101,11 @@ def _mj_model(model) -> mujoco.MjModel:
     raise ModelError(f"expected a mujoco.MjModel or an ArticulatorModel, got {type(model).__name__}")
 
 
+def mj_model_of(model) -> mujoco.MjModel:
+    """The ``mujoco.MjModel`` of an MjModel or an ``ArticulatorModel``; ModelError otherwise."""
+    return _mj_model(model)
+
+
 def home_qpos(model) -> np.ndarray:
     """The rest posture (nq,): ``model.home_qpos``, else the keyframe named home, else qpos0."""
     hq = getattr(model, "home_qpos", None)

@@ -159,7 +159,7 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
                  size: Optional[tuple[int, int]] = None, audio_path=None,
                  targets_m: Optional[np.ndarray] = None, png_dir=None,
                  views: Sequence[str] = ("midsagittal", "three_quarter"), msaa_samples: int = 4,
-                 bar=None) -> int:
+                 bar=None, processes: Optional[int] = 1) -> int:
     """Render trajectories to an MP4 (and optionally PNG frames).
 
     Args:
@@ -172,9 +172,13 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
         png_dir: write every frame as PNG there too, or None.
         msaa_samples: anti-aliasing samples (0 = off: about 3x faster on a CPU rasteriser).
         bar: a tqdm bar to advance per video frame.
+        processes: 1 = this process renders every frame; 2 = a forked helper process
+            renders every other frame (where no GL context was made in this process yet;
+            else 1); None = 2 on 2+ CPUs (``artic_sim.render.VideoFrames``).
     Returns the number of video frames.
     """
-    from artic_sim.render import Renderer, label, resample_qpos, tile
+    from artic_sim.meshes import mj_model_of
+    from artic_sim.render import VideoFrames, resample_qpos
     from artic_sim.video import VideoWriter, n_video_frames, resample_frames, write_png
 
     labels = list(qpos_rows)
@@ -183,25 +187,19 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
     n_video = n_video_frames(n, FRAME_RATE_HZ, fps)
     if bar is not None:
         bar.reset(total=n_video)
-    with Renderer(articulator, pw, ph, views=views, msaa_samples=msaa_samples) as renderer:
-        rows = {k: resample_qpos(renderer.meshes.mj_model, q, FRAME_RATE_HZ, fps)
-                for k, q in qpos_rows.items()}
-        targets = None if targets_m is None else resample_frames(targets_m, FRAME_RATE_HZ, fps)
+    mj_model = mj_model_of(articulator)
+    rows = {k: resample_qpos(mj_model, q, FRAME_RATE_HZ, fps) for k, q in qpos_rows.items()}
+    targets = None if targets_m is None else resample_frames(targets_m, FRAME_RATE_HZ, fps)
+    # the frames first (it may fork a rendering helper), then the encoder process
+    with VideoFrames(articulator, rows, targets, pw, ph, views=views,
+                     msaa_samples=msaa_samples, processes=processes) as frames:
         writer = None
         if out_path is not None:
             writer = VideoWriter(out_path, pw * len(views), ph * len(labels), fps, audio_path)
         if png_dir is not None:
             Path(png_dir).mkdir(parents=True, exist_ok=True)
         try:
-            for j in range(n_video):
-                grid = []
-                for k in labels:
-                    panels = renderer.render_views(rows[k][j],
-                                                   None if targets is None else targets[j])
-                    if len(labels) > 1:
-                        panels[0] = label(panels[0], k)
-                    grid.append(panels)
-                frame = tile(grid)
+            for j, frame in enumerate(frames):
                 if writer is not None:
                     writer.append(frame)
                 if png_dir is not None:
@@ -583,6 +581,7 @@ class AnimateOptions:
     png_frames: bool = False
     plots: bool = True  # coil_trajectories.png and activations.png (drawn in parallel)
     msaa_samples: int = 4
+    render_processes: int = 1  # 2: a forked helper renders every other video frame
     views: tuple = ("midsagittal", "three_quarter")
     force: bool = False
     progress: bool = True
@@ -748,7 +747,8 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
                     articulator, rows, video_path, fps=opt.fps, size=opt.size,
                     audio_path=audio, targets_m=targets_m,
                     png_dir=tmp / "frames" if opt.png_frames else None,
-                    views=opt.views, msaa_samples=opt.msaa_samples, bar=bar)
+                    views=opt.views, msaa_samples=opt.msaa_samples, bar=bar,
+                    processes=opt.render_processes)
 
         with timer.stage("report"):
             report = _write_outputs(tmp, features, ema_pred, targets_m, calibration,

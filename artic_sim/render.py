@@ -498,6 +498,8 @@ class Renderer:
                                           pose=self.cameras[0].pose)
         key = look_at(np.array([0.3, -0.3, 0.6]), np.zeros(3))
         self.scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=1.6), pose=key)
+        global _GL_CONTEXTS_MADE
+        _GL_CONTEXTS_MADE += 1  # counted before the attempt: a failed one may leave state
         try:
             self._gl = pyrender.OffscreenRenderer(self.width, self.height)
         except Exception as exc:  # GL context creation: no EGL, no display
@@ -736,3 +738,143 @@ def render_png(model, qpos: np.ndarray, path, width: int = 480, height: int = 48
         frame = r.render_frame(qpos)
     write_png(path, frame)
     return frame
+
+
+# ------------------------------------------------------------------ video frames
+_GL_CONTEXTS_MADE = 0  # offscreen GL contexts this process has created (Renderer)
+
+
+def gl_context_made() -> bool:
+    """Whether this process has created an offscreen GL context (after which a forked
+    child must not create its own: Mesa's EGL state and rasteriser threads do not survive
+    a fork)."""
+    return _GL_CONTEXTS_MADE > 0
+
+
+class VideoFrames:
+    """The video frames of one or more trajectories, in order, as an iterator:
+    frame j is the views of every row at video frame j, rows stacked (labelled when there
+    are several), (n_rows * height, n_views * width, 3) uint8.
+
+    With ``processes=2`` a forked helper process renders the odd frames with its own
+    Renderer while this one renders the even ones (a CPU rasteriser leaves the second core
+    idle while it sets up geometry and reads back pixels); frames come back through a pipe
+    one at a time, in lockstep, so memory stays at a frame or two. It costs a second
+    Renderer (~0.3 s CPU) and pays off only where a core is free, so 1 is the default;
+    ``processes=None`` chooses 2 where it is safe (``fork`` available, 2+ CPUs, 4+ frames),
+    and 2 falls back to 1 where a GL context was already made in this process (see
+    :func:`gl_context_made`). The two ways give the same pixels (tests/test_pipeline.py). Use as a context manager (it stops the
+    helper on exit); create it before other child processes that must see EOF on pipes
+    (e.g. the video encoder), so the helper does not inherit their ends.
+
+    Args:
+        model: MjModel / ArticulatorModel.
+        rows: {label: qpos (N, nq) at the video frame rate}, all of N frames.
+        targets_m: coil targets (N, n, 3) m per video frame, or None.
+        width, height: each panel's size in pixels; views, msaa_samples: as ``Renderer``.
+    """
+
+    def __init__(self, model, rows: dict, targets_m: Optional[np.ndarray], width: int,
+                 height: int, views: Sequence = DEFAULT_VIEWS, msaa_samples: int = 4,
+                 processes: Optional[int] = 1):
+        self.rows = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
+        self.labels = list(self.rows)
+        self.n_frames = len(next(iter(self.rows.values()))) if self.rows else 0
+        self.targets = None if targets_m is None else np.asarray(targets_m, dtype=np.float64)
+        self.width, self.height = int(width), int(height)
+        self.views, self.msaa_samples = tuple(views), int(msaa_samples)
+        self.shape = (self.height * len(self.labels), self.width * len(self.views), 3)
+        import multiprocessing as mp
+
+        if processes is None:
+            processes = 2 if ((os.cpu_count() or 1) > 1 and self.n_frames >= 4) else 1
+        if "fork" not in mp.get_all_start_methods() or gl_context_made() or self.n_frames < 2:
+            processes = 1
+        self.processes = max(1, min(2, int(processes)))
+        self._model = model
+        self._renderer: Optional[Renderer] = None
+        self._proc = self._conn = None
+        if self.processes == 2:
+            self._start_helper()
+        try:
+            self._renderer = Renderer(model, self.width, self.height, views=self.views,
+                                      msaa_samples=self.msaa_samples)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start_helper(self) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_frame_helper, args=(self, child, self._conn),
+                                 name="artic-render", daemon=True)
+        self._proc.start()
+        child.close()
+
+    def frame(self, renderer: "Renderer", j: int) -> np.ndarray:
+        """Video frame ``j`` rendered with ``renderer``."""
+        grid = []
+        for k in self.labels:
+            panels = renderer.render_views(self.rows[k][j],
+                                           None if self.targets is None else self.targets[j])
+            if len(self.labels) > 1:
+                panels[0] = label(panels[0], k)
+            grid.append(panels)
+        return tile(grid)
+
+    def __iter__(self):
+        for j in range(self.n_frames):
+            if self._proc is None or j % 2 == 0:
+                yield self.frame(self._renderer, j)
+                continue
+            try:
+                tag, payload = self._conn.recv()
+            except (EOFError, OSError):
+                raise RenderError("the rendering helper process ended without a frame") from None
+            if tag != "frame":
+                raise RenderError(f"rendering helper: {payload}")
+            yield np.frombuffer(payload, dtype=np.uint8).reshape(self.shape)
+
+    def close(self) -> None:
+        """Stop the helper (if it is still rendering) and free the GL context."""
+        if self._proc is not None:
+            self._conn.close()
+            self._proc.join(timeout=0.5)
+            if self._proc.is_alive():  # blocked on a frame nobody reads: our own child
+                self._proc.terminate()
+                self._proc.join()
+            self._proc = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _frame_helper(frames: VideoFrames, conn, parent_end) -> None:
+    """The forked rendering helper: the odd frames, each sent as ("frame", bytes); on an
+    error ("error", "one-line message") and stop."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    parent_end.close()
+    try:
+        with Renderer(frames._model, frames.width, frames.height, views=frames.views,
+                      msaa_samples=frames.msaa_samples) as renderer:
+            for j in range(1, frames.n_frames, 2):
+                conn.send(("frame", frames.frame(renderer, j).tobytes()))
+    except (BrokenPipeError, EOFError):
+        pass  # the main process stopped reading
+    except BaseException as exc:
+        try:
+            conn.send(("error", f"{exc.__class__.__name__}: {exc}".splitlines()[0]))
+        except Exception:
+            pass
+    finally:
+        conn.close()

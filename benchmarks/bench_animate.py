@@ -7,11 +7,15 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
     no video, no plots  --no-video --no-plots          (the same without the two PNG plots)
     video 640x480       --size 640x480 --fps 30        target >= 1 x real time
     video, no AA        the same with --antialias 0
+    video, 2 processes  the same with --render-processes 2 (a forked helper renders every
+                        other frame)
     warm                no video and video 640x480, each the second run inside one process
                         (imports done, caches warm): the per-utterance work a long input
                         or a server sees, per stage
-    imports             a fresh interpreter importing what a run needs (torch, pyrender,
-                        matplotlib, mujoco ...): the fixed start-up cost in the cold runs
+    imports             a fresh interpreter importing what a run's main process needs
+                        (mujoco, scipy, casadi ...; pyrender etc. for video), what the plot
+                        worker imports (matplotlib), and torch (which inference no longer
+                        imports): the fixed start-up cost in the cold runs
 
 For each run the stage durations from its report.json are printed (their sum, "compute",
 is also given as a factor; the wall clock adds interpreter start-up), and the CPU time of
@@ -51,8 +55,11 @@ RUNS = {
     "no video, no plots": ["--no-video", "--no-plots"],
     "video 640x480": ["--size", "640x480", "--fps", "30"],
     "video 640x480, no AA": ["--size", "640x480", "--fps", "30", "--antialias", "0"],
+    "video 640x480, 2 render processes": ["--size", "640x480", "--fps", "30",
+                                          "--render-processes", "2"],
 }
-TARGETS = {"no video": 5.0, "no video, no plots": 5.0, "video 640x480": 1.0, "video 640x480, no AA": 1.0}
+TARGETS = {"no video": 5.0, "no video, no plots": 5.0, "video 640x480": 1.0,
+           "video 640x480, no AA": 1.0, "video 640x480, 2 render processes": 1.0}
 
 
 def run_once(args_in: list, extra: list, model, work: Path) -> dict:
@@ -99,12 +106,20 @@ def render_baseline(run_dir: Path, size=(640, 480), n_frames: int = 30) -> tuple
     return out[0], out[1]
 
 
-IMPORTS = ("artic_sim.cli", "artic_sim.pipeline", "torch", "mujoco", "scipy.optimize",
-           "casadi", "pyrender", "matplotlib.figure", "imageio_ffmpeg", "PIL.Image", "tqdm")
+# what the main process of a run imports (the plots' matplotlib is imported by the forked
+# plot worker, in parallel with the fit); torch is no longer among them (numpy inference)
+IMPORTS = {
+    "no video": ("artic_sim.cli", "artic_sim.pipeline", "artic_sim.render", "mujoco",
+                 "safetensors.numpy", "scipy.linalg", "scipy.sparse", "casadi", "artic_sim.fit",
+                 "tqdm"),
+    "video (adds)": ("pyrender", "imageio_ffmpeg", "PIL.Image"),
+    "plot worker": ("matplotlib.figure", "matplotlib.backends.backend_agg"),
+    "torch (inference before numpy_networks)": ("torch",),
+}
 
 
-def import_cost() -> tuple[float, float]:
-    """(wall s, CPU s) of a fresh interpreter importing ``IMPORTS`` (minus a bare start)."""
+def import_cost(modules) -> tuple[float, float]:
+    """(wall s, CPU s) of a fresh interpreter importing ``modules`` (minus a bare start)."""
     def timed(code):
         ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
@@ -114,7 +129,7 @@ def import_cost() -> tuple[float, float]:
                 (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime))
 
     bare = timed("pass")
-    full = timed("; ".join(f"import {m}" for m in IMPORTS))
+    full = timed("; ".join(f"import {m}" for m in modules))
     return full[0] - bare[0], full[1] - bare[1]
 
 
@@ -167,9 +182,11 @@ def main() -> int:
                   f"CPU time {rep['cpu_s']:.2f} s = {speech_s / rep['cpu_s']:.2f} x real time)")
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
-        imp_wall, imp_cpu = import_cost()
-        print(f"\nimports (fresh interpreter, {len(IMPORTS)} modules): {imp_wall:.2f} s wall, "
-              f"{imp_cpu:.2f} s CPU: a fixed cost of every cold run above")
+        print("\nimports (a fresh interpreter each; a fixed cost of every cold run above):")
+        for what, modules in IMPORTS.items():
+            imp_wall, imp_cpu = import_cost(modules)
+            print(f"    {what:<42}{imp_wall:6.2f} s wall {imp_cpu:6.2f} s CPU  "
+                  f"({', '.join(modules)})")
         for video in (False, True):
             name = "video 640x480" if video else "no video"
             rep = warm_run(args_in, args.model, work, video)

@@ -2,8 +2,10 @@
 
 Times ``InversionModel.predict_ema_cm`` on random (T, 41) features (features extraction
 excluded) for the bundled default model and its bundled alternatives, with and without
-MLPG; the baseline in the same run is a plain torch forward of the same network on the
-same inputs (so the ratio shows the cost of normalisation, windowing and MLPG).
+MLPG (inference runs the numpy forward pass, ``artic_sim.numpy_networks``); the baseline in
+the same run is the torch forward of the same network on the same inputs, at ``--threads``
+threads (the ratio: torch forward time / whole numpy prediction time, normalisation,
+windowing and de-normalisation included).
 
     python3 benchmarks/bench_inversion.py [--seconds 30] [--threads 2] [--model DIR ...]
 """
@@ -60,7 +62,8 @@ def main() -> None:
         if m.mlpg_variance_cm2 is not None:
             t_mlpg = _best_of(lambda: m.predict_ema_cm(feats, use_mlpg=True))
             line += f", {a.seconds / t_mlpg:6.0f}x with MLPG"
-        line += f"; bare network forward {a.seconds / t_net:8.0f}x (ratio {t_net / t_plain:.2f})"
+        line += (f"; torch forward alone (baseline) {a.seconds / t_net:8.0f}x "
+                 f"(ratio torch forward / numpy prediction {t_net / t_plain:.2f})")
         print(line)
 
 

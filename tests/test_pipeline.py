@@ -245,3 +245,60 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     assert {"coil_trajectories.png", "activations.png", "ema_pred.npy"} <= {
         p.name for p in out.iterdir()}
     assert np.load(out / "ema_pred.npy").shape == (40, 12)
+
+
+_RENDER_SCRIPT = """
+import os, sys
+import numpy as np
+from PIL import Image
+from artic_sim import pipeline, render
+from artic_sim.errors import RenderError
+from artic_sim.model import ArticulatorModel
+art = ArticulatorModel.load()
+q = np.repeat(art.home_qpos[None], 60, axis=0)
+q[:, art.qpos_index("jaw_open")] = np.linspace(0.0, 0.25, 60)  # the jaw opens
+rows = {"physics": q, "analytic": q[::-1].copy()}
+out = sys.argv[2]
+kw = dict(fps=30.0, size=(96, 72), msaa_samples=0)
+if sys.argv[1] == "compare":
+    n2 = pipeline.render_stage(art, rows, None, png_dir=out + "/two", processes=2, **kw)
+    n1 = pipeline.render_stage(art, rows, None, png_dir=out + "/one", processes=1, **kw)
+    assert render.gl_context_made() and n1 == n2 >= 4, (n1, n2)
+    for j in range(n1):
+        a, b = (np.asarray(Image.open(f"{out}/{d}/frame_{j:05d}.png")) for d in ("two", "one"))
+        assert a.shape == (72, 96, 3) and np.array_equal(a, b), j
+    print("SAME", n1)
+else:  # the helper fails: the run fails with its one-line message
+    parent, real = os.getpid(), render.Renderer.render_views
+    def views(self, *a, **k):
+        if os.getpid() != parent:
+            raise RenderError("helper broke (test)")
+        return real(self, *a, **k)
+    render.Renderer.render_views = views
+    try:
+        pipeline.render_stage(art, rows, out + "/v.mp4", processes=2, **kw)
+    except RenderError as exc:
+        print("FAILED", exc)
+    print("LEFT", sorted(os.listdir(out)))
+"""
+
+
+@pytest.mark.gl
+def test_two_rendering_processes_give_the_same_frames(tmp_path):
+    """render_stage(processes=2) (a forked helper renders the odd frames) writes the same
+    pixels as one process, and a failing helper fails the run with its message, leaving
+    no video behind. Each in a fresh interpreter: the helper is forked before any GL."""
+    import subprocess
+    import sys
+
+    for mode in ("compare", "broken"):
+        d = tmp_path / mode
+        d.mkdir()
+        proc = subprocess.run([sys.executable, "-c", _RENDER_SCRIPT, mode, str(d)],
+                              capture_output=True, text=True, timeout=180)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        if mode == "compare":
+            assert "SAME" in proc.stdout
+        else:
+            assert "FAILED rendering helper: RenderError: helper broke (test)" in proc.stdout
+            assert "LEFT []" in proc.stdout
