@@ -33,11 +33,12 @@ Solvers (``benchmarks/bench_fit.py`` compares them):
   step solves a box-constrained linear least-squares problem (0 <= a <= 1, block principal
   pivoting on normal equations formed directly) with joint ranges and contacts as penalty
   rows where they are active, then a backtracking line search (quadratic interpolation).
-  The frame terms are two CasADi functions compiled to C (gcc) and called through ctypes:
-  the balance (f, f_q, f_a; all Newton needs, with Newton itself in C in the same library,
-  one call per equilibrium) and the geometry (coils, contacts and their Jacobians; once per
-  equilibrium found); the box QP is an active-set method in C as well (pure-Python passes
-  where no compiler is available). The compiled libraries are indexed on disk
+  The frame terms are two CasADi functions compiled to C (gcc): the balance (f, f_q, f_a;
+  all Newton needs) and the geometry (coils, contacts and their Jacobians; once per
+  equilibrium found). Where a C compiler is available the whole Gauss-Newton frame runs in
+  C (:data:`_FRAME_SOLVER_C`: Newton, dq/da, the normal equations, the box QP, the line
+  search, step for step as the Python method, which is kept as the fallback and tested
+  against it); the box QP is an active-set method (pure-Python passes as the fallback). The compiled libraries are indexed on disk
   (~/.cache/artic_sim/casadi) by the model, coils, frame rate and this code, so a fitter
   is constructed in milliseconds without CasADi once they exist; :func:`cached_fitter`
   keeps one per process. By default the Gauss-Newton iterations are capped at
@@ -282,11 +283,13 @@ class ActivationFitter:
         # rate and this code (no CasADi construction when it holds them)
         self._balance, self._geometry, has_contacts = self._frame_functions(solver == "gn" and jit)
         self._newton = None  # Newton on the balance in C (None: in Python, step by step)
+        self._gn_c = None  # the Gauss-Newton frame in C (None: in Python)
         if self._balance.compiled and self._geometry.compiled:
             try:
                 self._newton = _CompiledEquilibrium(self._balance, self._geometry, self.nq, self.nu)
+                self._gn_c = _CompiledGaussNewton(self, self._newton)
             except AttributeError:
-                self._newton = None
+                self._newton = self._gn_c = None
         self.w_contact = float(w_contact) if has_contacts else 0.0
         self._geom_cache = None  # (q, geometry terms) of the last geometry evaluation
         self._lbx = np.concatenate([self.q_lo / self.q_scale, np.zeros(self.nu)])
@@ -356,17 +359,13 @@ class ActivationFitter:
             entry = json.loads(index.read_text())
             balance = CompiledFunction.from_library(**entry["balance"])
             geometry = CompiledFunction.from_library(**entry["geometry"])
-            if (
-                balance is not None
-                and geometry is not None
-                and hasattr(geometry.library, f"artic_equilibrium_{geometry._name}")
-            ):
+            if balance is not None and geometry is not None:
                 return balance, geometry, bool(entry["has_contacts"])
         except (OSError, ValueError, KeyError, TypeError):
             pass
         balance_fn, geometry_fn, has_contacts = self._symbolic_frame_functions()
         balance = CompiledFunction(balance_fn, opt_flag=FRAME_OPT_FLAG)
-        geometry = CompiledFunction(geometry_fn, opt_flag=GEOMETRY_OPT_FLAG, extra_c=_NEWTON_C)
+        geometry = CompiledFunction(geometry_fn, opt_flag=GEOMETRY_OPT_FLAG)
         if balance.compiled and geometry.compiled:
             entry = {"balance": balance.library_entry(), "geometry": geometry.library_entry(), "has_contacts": has_contacts}
             try:
@@ -626,6 +625,12 @@ class ActivationFitter:
         contact penalty rows only where they are active) and solves the box QP
         0 <= a + step <= 1 (:func:`box_quadratic`).
         """
+        if self._gn_c is not None:
+            code, out = self._gn_c(target, a_prev, w_smooth, q0, a0)
+            if code != 5:  # 5: the compiled box QP did not finish: the Python path below
+                if out is None:
+                    self.last_gn_failure = _GN_FAILURES.get(code, f"compiled Gauss-Newton failed ({code})")
+                return out
         a = a0.copy()
         act_lo, act_hi = self._act_lo, self._act_hi
         q, ok, terms, sens = self._equilibrium_and_sensitivity(a, q0, tol=self.eq_tol)
@@ -800,22 +805,38 @@ class ActivationFitter:
         )
 
 
-# Newton on the balance in C, compiled into the library of the generated geometry function
-# (@NAME@) and calling the balance through a pointer: one call per equilibrium gives the
-# posture, the balance terms, the sensitivity dq/da and the geometry there
-_NEWTON_C = r"""
+# the frame solver in C: Newton on the balance (with dq/da and the geometry at the
+# equilibrium) and the whole reduced Gauss-Newton frame of ActivationFitter._fit_frame_gn,
+# step for step; the model's compiled balance and geometry are passed as function pointers,
+# so this library is compiled once for every model (with _BOX_QP_C, the box QP it calls)
+_FRAME_SOLVER_C = r"""
+/* The Gauss-Newton frame of ActivationFitter._fit_frame_gn in C (same steps, same order).
+   The model enters through two CasADi-generated functions passed as pointers: the balance
+   (q, a, q1, q0, dyn) -> f (n), f_q (n x n), f_a (n x nu) and the geometry (q) -> coil (nc),
+   d coil/dq (nc x n), gaps (np), d gap/dq (np x n); matrices column-major. The box QP is
+   artic_box_qp (compiled into the same library). */
 #include <math.h>
+#include <string.h>
 typedef int (*artic_casadi_fn)(const double **arg, double **res, long long int *iw, double *w, int mem);
+int artic_box_qp(int n, const double *h, const double *g, const double *lo, const double *hi,
+                 double *x, double *work, int *iwork, int max_iter);
 
-static int artic_lu(int n, double *lu, int *piv) {  /* in place, partial pivoting, rows swapped whole */
+typedef struct {
+    artic_casadi_fn balance, geometry;
+    long long int *biw, *giw;
+    double *bw, *gw;
+    int n, nu, nc, np;
+    const double *q1, *q0, *dyn;
+} artic_model;
+
+typedef struct { double *q, *f, *fq, *fa, *sens, *coil, *jc, *gap, *jg; } artic_point;
+
+static int lu_factor(int n, double *lu, int *piv) {
     int i, j, k;
     for (k = 0; k < n; ++k) {
         int p = k;
         double best = fabs(lu[k + k * n]);
-        for (i = k + 1; i < n; ++i) {
-            double v = fabs(lu[i + k * n]);
-            if (v > best) { best = v; p = i; }
-        }
+        for (i = k + 1; i < n; ++i) { double v = fabs(lu[i + k * n]); if (v > best) { best = v; p = i; } }
         if (!(best > 0.0)) return -3;
         piv[k] = p;
         if (p != k)
@@ -829,17 +850,10 @@ static int artic_lu(int n, double *lu, int *piv) {  /* in place, partial pivotin
     return 0;
 }
 
-static void artic_lu_solve(int n, const double *lu, const int *piv, double *x) {
+static void lu_solve(int n, const double *lu, const int *piv, double *x) {
     int i, j, k;
-    for (k = 0; k < n; ++k) {
-        int p = piv[k];
-        if (p != k) { double t = x[k]; x[k] = x[p]; x[p] = t; }
-    }
-    for (i = 0; i < n; ++i) {
-        double s = x[i];
-        for (j = 0; j < i; ++j) s -= lu[i + j * n] * x[j];
-        x[i] = s;
-    }
+    for (k = 0; k < n; ++k) { int p = piv[k]; if (p != k) { double t = x[k]; x[k] = x[p]; x[p] = t; } }
+    for (i = 0; i < n; ++i) { double s = x[i]; for (j = 0; j < i; ++j) s -= lu[i + j * n] * x[j]; x[i] = s; }
     for (i = n - 1; i >= 0; --i) {
         double s = x[i];
         for (j = i + 1; j < n; ++j) s -= lu[i + j * n] * x[j];
@@ -847,72 +861,304 @@ static void artic_lu_solve(int n, const double *lu, const int *piv, double *x) {
     }
 }
 
-/* Newton on f(q) = balance(q, a, q1, q0, dyn) = 0 from q_init (n = nq, nu activations):
-   evaluates f, f_q, f_a at every iterate, stops when max |f| < tol (0), or after max_iter
-   steps (0 when max |f| < tol_final, else 1); -1: a function failed, -2: NaN, -3: f_q
-   singular. Then sens = -f_q^-1 f_a and the geometry (coil, jc, gap, jg) at the posture.
-   Matrices column-major; lu: n*n + n doubles; piv: n ints; n_eval: balance evaluations. */
-int artic_equilibrium_@NAME@(void *balance_fn, long long int *biw, double *bw, long long int *giw,
-                             double *gw, int n, int nu, const double *q_init, const double *a,
-                             const double *q1, const double *q0, const double *dyn, double tol,
-                             double tol_final, int max_iter, double *q, double *f, double *fq,
-                             double *fa, double *sens, double *coil, double *jc, double *gap,
-                             double *jg, double *lu, int *piv, int *n_eval) {
-    artic_casadi_fn balance = (artic_casadi_fn)balance_fn;
+/* Newton on the balance from q_init at activations a, then sens = -f_q^-1 f_a and the geometry.
+   0: converged; 1: not converged in max_iter; -1: a function failed; -2: NaN; -3: singular. */
+static int equilibrium(const artic_model *m, const double *a, const double *q_init, double tol,
+                       double tol_final, int max_iter, artic_point *p, double *lu, int *piv, int *n_eval) {
+    int n = m->n, i, j, it, rc = 1;
     const double *arg[5];
     double *res[4];
     double *dx = lu + n * n;
-    int i, j, it, rc = 1;
-    for (i = 0; i < n; ++i) q[i] = q_init[i];
-    arg[0] = q; arg[1] = a; arg[2] = q1; arg[3] = q0; arg[4] = dyn;
-    res[0] = f; res[1] = fq; res[2] = fa;
-    *n_eval = 0;
+    for (i = 0; i < n; ++i) p->q[i] = q_init[i];
+    arg[0] = p->q; arg[1] = a; arg[2] = m->q1; arg[3] = m->q0; arg[4] = m->dyn;
+    res[0] = p->f; res[1] = p->fq; res[2] = p->fa;
     for (it = 0;; ++it) {
         double fmax = 0.0;
-        if (balance(arg, res, biw, bw, 0)) return -1;
+        if (m->balance(arg, res, m->biw, m->bw, 0)) return -1;
         ++*n_eval;
-        for (i = 0; i < n; ++i) {
-            double v = fabs(f[i]);
-            if (v != v) return -2;
-            if (v > fmax) fmax = v;
-        }
+        for (i = 0; i < n; ++i) { double v = fabs(p->f[i]); if (v != v) return -2; if (v > fmax) fmax = v; }
         if (fmax < tol) { rc = 0; break; }
         if (it >= max_iter) { rc = fmax < tol_final ? 0 : 1; break; }
-        for (i = 0; i < n * n; ++i) lu[i] = fq[i];
-        if (artic_lu(n, lu, piv)) return -3;
-        for (i = 0; i < n; ++i) dx[i] = f[i];
-        artic_lu_solve(n, lu, piv, dx);
-        for (i = 0; i < n; ++i) {
-            q[i] -= dx[i];
-            if (!isfinite(q[i])) return -2;
-        }
+        memcpy(lu, p->fq, sizeof(double) * n * n);
+        if (lu_factor(n, lu, piv)) return -3;
+        memcpy(dx, p->f, sizeof(double) * n);
+        lu_solve(n, lu, piv, dx);
+        for (i = 0; i < n; ++i) { p->q[i] -= dx[i]; if (!isfinite(p->q[i])) return -2; }
     }
-    arg[0] = q;
-    res[0] = coil; res[1] = jc; res[2] = gap; res[3] = jg;
-    if (@NAME@(arg, res, giw, gw, 0)) return -1;
-    for (i = 0; i < n * n; ++i) lu[i] = fq[i];
-    if (artic_lu(n, lu, piv)) return -3;
-    for (j = 0; j < nu; ++j) {
-        for (i = 0; i < n; ++i) sens[i + j * n] = -fa[i + j * n];
-        artic_lu_solve(n, lu, piv, sens + j * n);
+    arg[0] = p->q;
+    res[0] = p->coil; res[1] = p->jc; res[2] = p->gap; res[3] = p->jg;
+    if (m->geometry(arg, res, m->giw, m->gw, 0)) return -1;
+    memcpy(lu, p->fq, sizeof(double) * n * n);
+    if (lu_factor(n, lu, piv)) return -3;
+    for (j = 0; j < m->nu; ++j) {
+        for (i = 0; i < n; ++i) p->sens[i + j * n] = -p->fa[i + j * n];
+        lu_solve(n, lu, piv, p->sens + j * n);
     }
     return rc;
 }
+
+/* exported: the equilibrium alone (for equilibrium_posture) */
+int artic_equilibrium(void *balance, void *geometry, long long int *biw, double *bw, long long int *giw,
+                      double *gw, int n, int nu, int nc, int np, const double *q_init, const double *a,
+                      const double *q1, const double *q0, const double *dyn, double tol, double tol_final,
+                      int max_iter, double *q, double *f, double *fq, double *fa, double *sens, double *coil,
+                      double *jc, double *gap, double *jg, double *lu, int *piv, int *n_eval) {
+    artic_model m = {(artic_casadi_fn)balance, (artic_casadi_fn)geometry, biw, giw, bw, gw, n, nu, nc, np, q1, q0, dyn};
+    artic_point p = {q, f, fq, fa, sens, coil, jc, gap, jg};
+    *n_eval = 0;
+    return equilibrium(&m, a, q_init, tol, tol_final, max_iter, &p, lu, piv, n_eval);
+}
+
+typedef struct {
+    const double *target, *w, *a_prev, *q_lo, *q_hi, *q_scale;
+    double w_effort, w_smooth, w_limit, w_contact;
+} artic_cost;
+
+/* cost, weighted residual res (nc) and joint-range violation viol (n) at (q, a) */
+static double cost_terms(const artic_model *m, const artic_cost *c, const artic_point *p, const double *a,
+                         double *res, double *viol) {
+    int i;
+    double cost = 0.0, eff = 0.0, sm = 0.0, lim = 0.0, con = 0.0;
+    for (i = 0; i < m->nc; ++i) { res[i] = (p->coil[i] - c->target[i]) * c->w[i]; cost += res[i] * res[i]; }
+    for (i = 0; i < m->n; ++i) {
+        double q = p->q[i], qc = fmin(fmax(q, c->q_lo[i]), c->q_hi[i]);
+        viol[i] = (q - qc) / c->q_scale[i];
+        lim += viol[i] * viol[i];
+    }
+    for (i = 0; i < m->nu; ++i) { double d = a[i] - c->a_prev[i]; eff += a[i] * a[i]; sm += d * d; }
+    for (i = 0; i < m->np; ++i) { double g = fmin(p->gap[i], 0.0); con += g * g; }
+    return cost + c->w_effort * eff + c->w_smooth * sm + c->w_limit * lim + c->w_contact * con;
+}
+
+/* One frame of reduced Gauss-Newton (see fit.py). Returns 0 on success (a, q, coil filled,
+   *iters), 1: no equilibrium at the start, 2: line search failed, 3: not converged,
+   4: posture outside the joint ranges, 5: box QP failed (the caller re-solves in Python).
+   work: at least 2 * (n + n + n*n + n*nu + n*nu + nc + nc*n + np + np*n) + nc*nu + np*nu
+   + 6*nu*nu + 10*nu + 3*nc + 2*n + n*n + n doubles, iwork: n + 2*nu ints. */
+int artic_gn_frame(void *balance, void *geometry, long long int *biw, double *bw, long long int *giw, double *gw,
+                   int n, int nu, int nc, int np, const double *q1, const double *q0, const double *dyn,
+                   const double *target, const double *w, const double *a_prev, const double *q_lo,
+                   const double *q_hi, const double *q_scale, const double *act_lo, const double *act_hi,
+                   double w_effort, double w_smooth, double w_limit, double w_contact,
+                   const double *q_start, const double *a_start, int max_iter, int budget, double step_tol,
+                   double cost_rtol, double limit_tol, double contact_tol, double eq_tol,
+                   double *a_out, double *q_out, double *coil_out, int *iters_out, int *n_eval,
+                   double *work, int *iwork) {
+    artic_model m = {(artic_casadi_fn)balance, (artic_casadi_fn)geometry, biw, giw, bw, gw, n, nu, nc, np, q1, q0, dyn};
+    artic_cost c = {target, w, a_prev, q_lo, q_hi, q_scale, w_effort, w_smooth, w_limit, w_contact};
+    artic_point pts[2], *cur, *trial, *tmp;
+    double *wp = work;
+    int k, i, j, r, iters = 0, converged = 0, rc;
+    int *piv = iwork, *qp_iw = iwork + n;
+    for (k = 0; k < 2; ++k) {
+        pts[k].q = wp; wp += n; pts[k].f = wp; wp += n; pts[k].fq = wp; wp += n * n;
+        pts[k].fa = wp; wp += n * nu; pts[k].sens = wp; wp += n * nu; pts[k].coil = wp; wp += nc;
+        pts[k].jc = wp; wp += nc * n; pts[k].gap = wp; wp += np; pts[k].jg = wp; wp += np * n;
+    }
+    double *jac = wp; wp += nc * nu;
+    double *gap_rows = wp; wp += np * nu;
+    double *h = wp; wp += nu * nu;
+    double *h2 = wp; wp += nu * nu;
+    double *qp_w = wp; wp += nu * nu + 3 * nu + 1;
+    double *g = wp; wp += nu;
+    double *g2 = wp; wp += nu;
+    double *lower = wp; wp += nu;
+    double *upper = wp; wp += nu;
+    double *step = wp; wp += nu;
+    double *step2 = wp; wp += nu;
+    double *a = wp; wp += nu;
+    double *a_new = wp; wp += nu;
+    double *res = wp; wp += nc;
+    double *res_new = wp; wp += nc;
+    double *viol = wp; wp += n;
+    double *viol_new = wp; wp += n;
+    double *qpred = wp; wp += n;
+    double *lu = wp; wp += n * n + n;
+    double w_reg = w_effort + w_smooth, cost, cost_new = 0.0;
+    cur = &pts[0]; trial = &pts[1];
+    *n_eval = 0;
+    for (i = 0; i < nu; ++i) a[i] = a_start[i];
+    rc = equilibrium(&m, a, q_start, eq_tol, 1e-8, 20, cur, lu, piv, n_eval);
+    if (rc != 0) return 1;
+    cost = cost_terms(&m, &c, cur, a, res, viol);
+    for (iters = 1; iters <= max_iter; ++iters) {
+        double slope, alpha, decrease, moved, smax;
+        int any_inside = 0, have_gap_rows = 0;
+        /* jac = diag(w) jc sens (nc x nu) */
+        for (j = 0; j < nu; ++j)
+            for (r = 0; r < nc; ++r) {
+                double s = 0.0;
+                for (i = 0; i < n; ++i) s += cur->jc[r + i * nc] * cur->sens[i + j * n];
+                jac[r + j * nc] = w[r] * s;
+            }
+        for (j = 0; j < nu; ++j) {
+            for (k = 0; k <= j; ++k) {
+                double s = 0.0;
+                for (r = 0; r < nc; ++r) s += jac[r + j * nc] * jac[r + k * nc];
+                h[j + k * nu] = s; h[k + j * nu] = s;
+            }
+            h[j + j * nu] += w_reg;
+            {
+                double s = 0.0;
+                for (r = 0; r < nc; ++r) s += jac[r + j * nc] * res[r];
+                g[j] = -s - w_effort * a[j] - w_smooth * (a[j] - a_prev[j]);
+            }
+        }
+        for (i = 0; i < n; ++i) {  /* joint-range penalty rows where outside */
+            if (viol[i] != 0.0) {
+                double inv = 1.0 / q_scale[i];
+                for (j = 0; j < nu; ++j) {
+                    double rj = cur->sens[i + j * n] * inv;
+                    for (k = 0; k < nu; ++k) h[j + k * nu] += w_limit * rj * cur->sens[i + k * n] * inv;
+                    g[j] -= w_limit * rj * viol[i];
+                }
+            }
+        }
+        for (i = 0; i < np; ++i) if (cur->gap[i] < 0.0) { any_inside = 1; break; }
+        if (any_inside || (w_contact != 0.0 && np > 0)) {
+            for (j = 0; j < nu; ++j)
+                for (r = 0; r < np; ++r) {
+                    double s = 0.0;
+                    for (i = 0; i < n; ++i) s += cur->jg[r + i * np] * cur->sens[i + j * n];
+                    gap_rows[r + j * np] = s;
+                }
+            have_gap_rows = 1;
+        }
+        if (any_inside)
+            for (r = 0; r < np; ++r)
+                if (cur->gap[r] < 0.0)
+                    for (j = 0; j < nu; ++j) {
+                        double rj = gap_rows[r + j * np];
+                        for (k = 0; k < nu; ++k) h[j + k * nu] += w_contact * rj * gap_rows[r + k * np];
+                        g[j] -= w_contact * rj * cur->gap[r];
+                    }
+        for (j = 0; j < nu; ++j) { lower[j] = act_lo[j] - a[j]; upper[j] = act_hi[j] - a[j]; }
+        if (artic_box_qp(nu, h, g, lower, upper, step, qp_w, qp_iw, 100 + 4 * nu)) return 5;
+        slope = 0.0;
+        for (j = 0; j < nu; ++j) slope += g[j] * step[j];
+        slope *= -2.0;
+        if (w_contact != 0.0 && np > 0 && have_gap_rows) {
+            int any_entering = 0;
+            memcpy(h2, h, sizeof(double) * nu * nu);
+            memcpy(g2, g, sizeof(double) * nu);
+            for (r = 0; r < np; ++r) {
+                double pred = cur->gap[r];
+                if (cur->gap[r] < 0.0) continue;
+                for (j = 0; j < nu; ++j) pred += gap_rows[r + j * np] * step[j];
+                if (pred < 0.0) {
+                    any_entering = 1;
+                    for (j = 0; j < nu; ++j) {
+                        double rj = gap_rows[r + j * np];
+                        for (k = 0; k < nu; ++k) h2[j + k * nu] += w_contact * rj * gap_rows[r + k * np];
+                        g2[j] -= w_contact * rj * cur->gap[r];
+                    }
+                }
+            }
+            if (any_entering) {
+                double slope2 = 0.0;
+                if (artic_box_qp(nu, h2, g2, lower, upper, step2, qp_w, qp_iw, 100 + 4 * nu)) return 5;
+                for (j = 0; j < nu; ++j) slope2 += g[j] * step2[j];
+                slope2 *= -2.0;
+                if (slope2 < 0.0) { memcpy(step, step2, sizeof(double) * nu); slope = slope2; }
+            }
+        }
+        smax = 0.0;
+        for (j = 0; j < nu; ++j) smax = fmax(smax, fabs(step[j]));
+        if (smax < step_tol || slope > -1e-12 * (1.0 + cost)) { converged = 1; break; }
+        alpha = 1.0;
+        for (;;) {
+            double shrink = 0.5;
+            for (j = 0; j < nu; ++j) a_new[j] = fmin(fmax(a[j] + alpha * step[j], act_lo[j]), act_hi[j]);
+            for (i = 0; i < n; ++i) {
+                double s = cur->q[i];
+                for (j = 0; j < nu; ++j) s += cur->sens[i + j * n] * (a_new[j] - a[j]);
+                qpred[i] = s;
+            }
+            rc = equilibrium(&m, a_new, qpred, eq_tol, 1e-8, 20, trial, lu, piv, n_eval);
+            if (rc == 0) {
+                cost_new = cost_terms(&m, &c, trial, a_new, res_new, viol_new);
+                if (cost_new <= cost + 1e-4 * alpha * slope) break;
+                {
+                    double curvature = cost_new - cost - alpha * slope;
+                    if (curvature > 0.0) shrink = fmin(0.5, fmax(0.1, -0.5 * slope * alpha / curvature));
+                }
+            }
+            alpha *= shrink;
+            if (alpha < 1e-4) break;
+        }
+        if (alpha < 1e-4) {
+            if (-slope <= 1e-7 * (1.0 + cost)) { converged = 1; break; }
+            *iters_out = iters;
+            return 2;
+        }
+        decrease = cost - cost_new;
+        moved = 0.0;
+        for (j = 0; j < nu; ++j) { moved = fmax(moved, fabs(a_new[j] - a[j])); a[j] = a_new[j]; }
+        tmp = cur; cur = trial; trial = tmp;
+        memcpy(res, res_new, sizeof(double) * nc);
+        memcpy(viol, viol_new, sizeof(double) * n);
+        cost = cost_new;
+        if (alpha == 1.0 && (moved < step_tol || decrease <= 1e-12 * fmax(1.0, cost))) { converged = 1; break; }
+        if (decrease <= cost_rtol * (1.0 + cost)) { converged = 1; break; }
+        if (budget > 0 && iters >= budget) {
+            double vmax = 0.0, gmin = INFINITY;
+            for (i = 0; i < n; ++i) vmax = fmax(vmax, fabs(viol[i]));
+            for (r = 0; r < np; ++r) gmin = fmin(gmin, cur->gap[r]);
+            if (vmax <= limit_tol && (np == 0 || gmin >= -contact_tol)) { converged = 1; break; }
+        }
+    }
+    *iters_out = iters > max_iter ? max_iter : iters;
+    if (!converged) return 3;
+    {
+        double vmax = 0.0;
+        for (i = 0; i < n; ++i) vmax = fmax(vmax, fabs(viol[i]));
+        if (vmax > limit_tol) return 4;
+    }
+    for (i = 0; i < n; ++i) q_out[i] = fmin(fmax(cur->q[i], q_lo[i]), q_hi[i]);
+    for (j = 0; j < nu; ++j) a_out[j] = a[j];
+    for (r = 0; r < nc; ++r) coil_out[r] = cur->coil[r];
+    return 0;
+}
 """
+_frame_solver = None  # (ctypes library or None,), compiled on first use
+
+
+def _frame_solver_lib():
+    """The compiled :data:`_FRAME_SOLVER_C` (with the box QP), or None without a C compiler."""
+    global _frame_solver
+    if _frame_solver is None:
+        import ctypes
+
+        from artic_sim.kinematics import compile_c_library
+
+        lib = compile_c_library(_BOX_QP_C + _FRAME_SOLVER_C, "artic_frame_solver", "-O2 -march=native")
+        if lib is not None:
+            ptr, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+            lib.artic_equilibrium.argtypes = [ptr] * 6 + [i] * 4 + [ptr] * 5 + [d, d, i] + [ptr] * 12
+            lib.artic_equilibrium.restype = i
+            lib.artic_gn_frame.argtypes = (
+                [ptr] * 6 + [i] * 4 + [ptr] * 11 + [d] * 4 + [ptr, ptr, i, i] + [d] * 5 + [ptr] * 7
+            )
+            lib.artic_gn_frame.restype = i
+        _frame_solver = (lib,)
+    return _frame_solver[0]
+
+
+def _function_pointer(compiled: CompiledFunction) -> int:
+    """Address of a compiled CasADi function (for the frame solver)."""
+    import ctypes
+
+    return ctypes.cast(getattr(compiled.library, compiled._name), ctypes.c_void_p).value
 
 
 class _CompiledEquilibrium:
-    """ctypes front of ``artic_equilibrium_*`` (:data:`_NEWTON_C`) in the geometry's library."""
+    """ctypes front of ``artic_equilibrium`` (:data:`_FRAME_SOLVER_C`) for one fitter."""
 
     def __init__(self, balance: CompiledFunction, geometry: CompiledFunction, nq: int, nu: int):
-        import ctypes
-
-        fn = getattr(geometry.library, f"artic_equilibrium_{geometry._name}")
-        ptr = ctypes.c_void_p
-        fn.argtypes = ([ptr] * 5 + [ctypes.c_int] * 2 + [ptr] * 5 + [ctypes.c_double, ctypes.c_double, ctypes.c_int]
-                       + [ptr] * 12)
-        fn.restype = ctypes.c_int
-        self._fn = fn
+        lib = _frame_solver_lib()
+        if lib is None:
+            raise AttributeError("no compiled frame solver")
+        self._fn = lib.artic_equilibrium
         self.nq, self.nu = nq, nu
         (n_coil, _), (n_gap, _) = geometry.out_shapes[0], geometry.out_shapes[2]
         self.q_init, self.a, self.q1, self.q0, self.dyn = np.zeros(nq), np.zeros(nu), np.zeros(nq), np.zeros(nq), np.zeros(1)
@@ -921,10 +1167,12 @@ class _CompiledEquilibrium:
         self.coil, self.jc = np.zeros(n_coil), np.zeros(n_coil * nq)
         self.gap, self.jg = np.zeros(n_gap), np.zeros(n_gap * nq)
         self.lu, self.piv, self.n_eval = np.zeros(nq * nq + nq), np.zeros(nq, dtype=np.intc), np.zeros(1, dtype=np.intc)
-        balance_ptr = ctypes.cast(getattr(balance.library, balance._name), ctypes.c_void_p).value
-        self._head = [balance_ptr, balance._iw.ctypes.data, balance._w.ctypes.data,
-                      geometry._iw.ctypes.data, geometry._w.ctypes.data]
-        inputs = (self.q_init, self.a, self.q1, self.q0, self.dyn)
+        # balance, geometry and their work buffers (the solver calls them through pointers)
+        self.model_args = [_function_pointer(balance), _function_pointer(geometry), balance._iw.ctypes.data,
+                           balance._w.ctypes.data, geometry._iw.ctypes.data, geometry._w.ctypes.data,
+                           nq, nu, n_coil, n_gap]
+        self.history_ptrs = [self.q1.ctypes.data, self.q0.ctypes.data, self.dyn.ctypes.data]
+        inputs = (self.q_init, self.a)
         outputs = (self.q, self.f, self.fq, self.fa, self.sens, self.coil, self.jc, self.gap, self.jg,
                    self.lu, self.piv, self.n_eval)
         self._in_ptrs = [arr.ctypes.data for arr in inputs]
@@ -941,9 +1189,7 @@ class _CompiledEquilibrium:
         """(qpos (nq,), converged, (f, f_q, f_a, coil, d coil/dq, gaps, d gap/dq), dq/da (nq, M)), copies."""
         self.q_init[:] = qpos_init
         self.a[:] = act
-        h, i = self._head, self._in_ptrs
-        rc = self._fn(h[0], h[1], h[2], h[3], h[4], self.nq, self.nu, i[0], i[1], i[2], i[3], i[4],
-                      tol, tol_final, max_iter, *self._out_ptrs)
+        rc = self._fn(*self.model_args, *self._in_ptrs, *self.history_ptrs, tol, tol_final, max_iter, *self._out_ptrs)
         n, nu = self.nq, self.nu
         n_coil, n_gap = self._shapes
         terms = (
@@ -956,6 +1202,64 @@ class _CompiledEquilibrium:
             self.jg.reshape(n_gap, n, order="F").copy(),
         )
         return self.q.copy(), rc == 0, terms, self.sens.reshape(n, nu, order="F").copy()
+
+
+_GN_FAILURES = {
+    1: "no equilibrium at the starting activations",
+    2: "line search failed",
+    3: "not converged in max_iter iterations",
+    4: "the equilibrium posture leaves the joint ranges",
+}
+
+
+class _CompiledGaussNewton:
+    """ctypes front of ``artic_gn_frame`` (:data:`_FRAME_SOLVER_C`): one Gauss-Newton frame."""
+
+    def __init__(self, fitter: "ActivationFitter", equilibrium: _CompiledEquilibrium):
+        self._fn = _frame_solver_lib().artic_gn_frame
+        self.fitter = f = fitter
+        self.eq = equilibrium
+        n, nu = f.nq, f.nu
+        nc, n_gap = equilibrium._shapes
+        point = 2 * n + n * n + 2 * n * nu + nc + nc * n + n_gap + n_gap * n
+        size = 2 * point + nc * nu + n_gap * nu + 3 * nu * nu + 3 * nu + 1 + 8 * nu + 2 * nc + 3 * n + n * n + n + 64
+        self.work = np.zeros(size)
+        self.iwork = np.zeros(n + 2 * nu + 8, dtype=np.intc)
+        self.target, self.a_prev = np.zeros(nc), np.zeros(nu)
+        self.q_start, self.a_start = np.zeros(n), np.zeros(nu)
+        self.act_lo, self.act_hi = np.zeros(nu), np.ones(nu)
+        self.a_out, self.q_out, self.coil_out = np.zeros(nu), np.zeros(n), np.zeros(nc)
+        self.iters, self.n_eval = np.zeros(1, dtype=np.intc), np.zeros(1, dtype=np.intc)
+        self._weights = np.ascontiguousarray(f._residual_weights, dtype=float)
+        self._q_lo, self._q_hi = np.ascontiguousarray(f.q_lo, float), np.ascontiguousarray(f.q_hi, float)
+        self._q_scale = np.ascontiguousarray(f.q_scale, float)
+        self._ptr = {name: getattr(self, name).ctypes.data for name in (
+            "target", "a_prev", "q_start", "a_start", "act_lo", "act_hi", "a_out", "q_out", "coil_out",
+            "iters", "n_eval", "work", "iwork", "_weights", "_q_lo", "_q_hi", "_q_scale")}
+
+    def __call__(self, target, a_prev, w_smooth, q0, a0):
+        """(code, result): code 0 with (a, q, residual_mm, iters, True), 1-4 a failure (None),
+        5 the box QP did not finish (solve the frame in Python)."""
+        f, p = self.fitter, self._ptr
+        self.target[:] = target
+        self.a_prev[:] = a_prev
+        self.q_start[:] = q0
+        self.a_start[:] = a0
+        self.act_lo[:] = f._act_lo
+        self.act_hi[:] = f._act_hi
+        budget = 0 if f.gn_budget is None else int(f.gn_budget)
+        code = self._fn(
+            *self.eq.model_args, *self.eq.history_ptrs, p["target"], p["_weights"], p["a_prev"], p["_q_lo"],
+            p["_q_hi"], p["_q_scale"], p["act_lo"], p["act_hi"], f.w_effort, float(w_smooth), f.w_limit,
+            f.w_contact, p["q_start"], p["a_start"], f.max_iter, budget, f.step_tol, f.cost_rtol, f.limit_tol,
+            f.contact_tol_mm, f.eq_tol, p["a_out"], p["q_out"], p["coil_out"], p["iters"], p["n_eval"],
+            p["work"], p["iwork"],
+        )
+        if code != 0:
+            return code, None
+        err = (self.coil_out - self.target).reshape(f.n_coils, 2)
+        residual = np.sqrt(np.sum(err * err, axis=1))
+        return 0, (self.a_out.copy(), self.q_out.copy(), residual, int(self.iters[0]), True)
 
 
 # the box QP of :func:`box_quadratic` in C: a primal active-set method (that of

@@ -1,4 +1,5 @@
-"""The fit's fast paths give the same answers as the plain ones: Newton in C vs in Python, a
+"""The fit's fast paths give the same answers as the plain ones: Newton and the Gauss-Newton
+frame in C vs in Python, a
 fitter loaded from the on-disk index of compiled frame terms vs one built from CasADi, and
 the per-process cached fitter."""
 
@@ -37,13 +38,58 @@ def test_compiled_newton_matches_python_newton(chain):
     fast = ActivationFitter(m, ids, gn_budget=None)
     if fast._newton is None:
         pytest.skip("no C compiler: the Python Newton is the only one")
+    fast._gn_c = None  # the Python Gauss-Newton on the compiled Newton ...
     slow = ActivationFitter(m, ids, gn_budget=None)
-    slow._newton = None
+    slow._newton = slow._gn_c = None  # ... and on the Python Newton
     targets = _targets(fast)
     a, b = fast.fit(targets, initial_qpos=m.qpos_spring), slow.fit(targets, initial_qpos=m.qpos_spring)
     np.testing.assert_allclose(a.qpos, b.qpos, atol=1e-9)
     np.testing.assert_allclose(a.activations, b.activations, atol=1e-9)
     np.testing.assert_allclose(a.residual_mm, b.residual_mm, atol=1e-9)
+
+
+def test_compiled_gauss_newton_matches_python(chain):
+    """The Gauss-Newton frame in C takes the same steps as the Python one (dynamic fit, joint
+    ranges and activation ranges active), on the chain and on single articulator frames."""
+    m, ids = chain
+    fast = ActivationFitter(m, ids, gn_budget=None)
+    if fast._gn_c is None:
+        pytest.skip("no C compiler")
+    slow = ActivationFitter(m, ids, gn_budget=None)
+    slow._gn_c = None
+    targets = _targets(fast, n_frames=16, seed=4)
+    a, b = fast.fit(targets, initial_qpos=m.qpos_spring), slow.fit(targets, initial_qpos=m.qpos_spring)
+    np.testing.assert_array_equal(a.iterations, b.iterations)
+    np.testing.assert_allclose(a.activations, b.activations, atol=1e-8)
+    np.testing.assert_allclose(a.qpos, b.qpos, atol=1e-10)
+    np.testing.assert_allclose(a.residual_mm, b.residual_mm, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_compiled_gauss_newton_matches_python_on_articulator_frames():
+    from artic_sim.compare import model_made_ema
+    from artic_sim.model import ArticulatorModel
+
+    model = ArticulatorModel.load()
+    ema, cal = model_made_ema(model, n_frames=30, seed=5)
+    targets = cal.ema_to_model_m(ema) + np.random.default_rng(0).normal(0, 1e-3, (30, 6, 3))  # 1 mm noise
+    fast = ActivationFitter(model.mj_model, model.coil_site_ids)
+    if fast._gn_c is None:
+        pytest.skip("no C compiler")
+    ref = fast.fit(targets, initial_qpos=model.home_qpos)
+    slow = ActivationFitter(model.mj_model, model.coil_site_ids)
+    slow._gn_c = None
+    for k in range(2, 30, 3):  # the same frame from the same state by both
+        for f in (fast, slow):
+            f.set_history(ref.qpos[k - 1], ref.qpos[k - 2])
+            f.set_activation_range(ref.activations[k - 1])
+        outs = [f.fit_frame(targets[k], ref.activations[k - 1], ref.qpos[k - 1], ref.activations[k - 1])
+                for f in (fast, slow)]
+        (a1, q1, r1, it1, ok1), (a2, q2, r2, it2, ok2) = outs
+        assert ok1 and ok2 and it1 == it2
+        np.testing.assert_allclose(a1, a2, atol=1e-7)
+        np.testing.assert_allclose(q1, q2, atol=1e-9)
+        np.testing.assert_allclose(r1, r2, atol=1e-7)
 
 
 def test_fitter_from_the_on_disk_index_needs_no_casadi_build(chain, tmp_path, monkeypatch):
