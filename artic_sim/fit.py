@@ -83,9 +83,10 @@ GEOMETRY_OPT_FLAG = "-O1 -march=native"
 _USE_COMPILED_BOX_QP = True  # box_quadratic tries the compiled active-set method first
 DEFAULT_UNREACHABLE_MM = 5.0  # mm: a coil this far off its target is outside what the model can reach
 # Gauss-Newton iterations per frame by default: chosen by residual at equal speed on the
-# bundled clip (benchmarks/bench_fit.py): capped at 2 the mean residual equals the converged
-# one (1.962 vs 1.965 mm) at ~70 % of its time; frames still outside the joint ranges or in
-# contact penetration iterate on to convergence
+# bundled clip (benchmarks/bench_fit.py, 2026-12-14): capped at 2 the mean residual equals the
+# converged one (1.965 vs 1.965 mm) at 1/1.37 of its CPU time; a cap of 3 gives 1.961 mm at
+# about the same time (within the shared machine's noise), a cap of 1 2.034 mm and IPOPT
+# fallbacks. Frames still outside the joint ranges or in contact penetration iterate on
 DEFAULT_GN_BUDGET = 2
 
 
