@@ -46,12 +46,15 @@ class StageTimer:
         """Time the block; yields a tqdm bar (``update(n)``) of ``total`` steps (1 if None).
 
         ``show=False``: time it (added to the stage's seconds) without a bar of its own."""
-        from tqdm import tqdm
+        if self.progress and show:
+            from tqdm import tqdm
 
-        bar = tqdm(total=1 if total is None else total, desc=f"{name:>11}", unit=unit,
-                   disable=not (self.progress and show), file=self.stream, leave=True,
-                   bar_format="{desc}: {percentage:3.0f}%|{bar:24}| {n_fmt}/{total_fmt} "
-                              "[{elapsed}]")
+            bar = tqdm(total=1 if total is None else total, desc=f"{name:>11}", unit=unit,
+                       file=self.stream, leave=True,
+                       bar_format="{desc}: {percentage:3.0f}%|{bar:24}| {n_fmt}/{total_fmt} "
+                                  "[{elapsed}]")
+        else:  # no bar: tqdm is not even imported (--quiet)
+            bar = _NoBar()
         t0 = time.perf_counter()
         try:
             yield bar
@@ -64,6 +67,19 @@ class StageTimer:
     @property
     def total_s(self) -> float:
         return float(sum(self.seconds.values()))
+
+
+class _NoBar:
+    """The part of a tqdm bar the stages use, doing nothing."""
+
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def reset(self, total: Optional[int] = None) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
 
 # --------------------------------------------------------------------------- stages

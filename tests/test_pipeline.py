@@ -227,7 +227,7 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     """``sim-animate --no-video`` with the bundled (BiGRU) model in a fresh interpreter:
     the outputs and plots are written, and the main process never imported torch, the
     training package, pyrender, trimesh, imageio-ffmpeg or matplotlib (the plots are drawn
-    by the forked worker)."""
+    by the forked worker), nor tqdm (--quiet: no progress bars)."""
     import subprocess
     import sys
 
@@ -237,7 +237,7 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     out = tmp_path / "run"
     code = ("import sys; from artic_sim.cli import sim_animate; rc = sim_animate(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'training', 'pyrender', 'trimesh', 'imageio_ffmpeg', "
-            "'matplotlib') if m in sys.modules]; print('IMPORTED', bad); sys.exit(rc)")
+            "'matplotlib', 'tqdm') if m in sys.modules]; print('IMPORTED', bad); sys.exit(rc)")
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), "--out", str(out),
                            "--no-video", "--quiet"], capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
