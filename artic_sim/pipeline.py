@@ -308,12 +308,6 @@ class CoilFigure:
         for ax in self.axes[-1]:
             ax.set_xlabel("time (s)")
         fig.suptitle("coil trajectories (EMA space)")
-        self._set_ranges(self.traces)
-        # one draw now (in the worker, during the fit): creates the tick artists and lays
-        # out every text, so the final draw in finish() costs about half
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-        FigureCanvasAgg(fig).draw()
 
     def _set_ranges(self, traces_per_axis: list) -> None:
         """y range of each panel: its traces' range padded by 5 %, with round ticks."""
@@ -438,12 +432,13 @@ class BackgroundPlots:
     ``cancel()`` stops it without drawing more (on a failed run). ``seconds`` is the wall
     time the worker spent (it overlaps the other stages, so it is not a stage of its own)."""
 
-    def __init__(self, folder, *args, **kwargs):
+    def __init__(self, folder=None, *args, **kwargs):
         import multiprocessing as mp
 
         self.seconds = 0.0
         self.paths: list = []
-        self._folder = Path(folder)
+        self.folder = None if folder is None else Path(folder)  # where the PNGs go
+        self._sent = 0  # jobs sent
         self._error: Optional[BaseException] = None
         self._proc = self._thread = None
         if "fork" in mp.get_all_start_methods():
@@ -451,7 +446,7 @@ class BackgroundPlots:
             jobs_recv, self._jobs = ctx.Pipe(duplex=False)
             self._result, result_send = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(target=_plot_worker,
-                                     args=(jobs_recv, result_send, str(self._folder),
+                                     args=(jobs_recv, result_send,
                                            (self._jobs, self._result)),
                                      name="artic-plots", daemon=True)
             self._proc.start()
@@ -474,10 +469,11 @@ class BackgroundPlots:
             self._thread = threading.Thread(target=work, name="artic-plots", daemon=True)
             self._thread.start()
         if args or kwargs:
-            self._send("all", (self._folder, *args), kwargs)
+            self._send("all", (self.folder, *args), kwargs)
 
     def _send(self, kind: str, args: tuple, kwargs: Optional[dict] = None) -> None:
         message = (kind, args, kwargs or {})
+        self._sent += 1
         if self._proc is not None:
             try:
                 self._jobs.send(message)
@@ -490,10 +486,10 @@ class BackgroundPlots:
         self._send("coils_begin", (times_s, ema_pred_cm, reference_cm))
 
     def coils_finish(self, ema_sim_cm: dict) -> None:
-        self._send("coils_finish", (self._folder, ema_sim_cm))
+        self._send("coils_finish", (self.folder, ema_sim_cm))
 
     def activations(self, times_s, activations, muscle_names) -> None:
-        self._send("activations", (self._folder, times_s, activations, list(muscle_names)))
+        self._send("activations", (self.folder, times_s, activations, list(muscle_names)))
 
     def join(self) -> list:
         """Wait for the queued plots; their paths, or the worker's exception raised."""
@@ -504,7 +500,7 @@ class BackgroundPlots:
                 status, value, self.seconds = self._result.recv()
             except (EOFError, BrokenPipeError, OSError):
                 status, value = "error", OutputError(
-                    "the plotting process ended without a result", self._folder)
+                    "the plotting process ended without a result", self.folder or "plots")
             self._proc.join()
             self._result.close()
             self._proc = None
@@ -530,6 +526,8 @@ class BackgroundPlots:
                 self._jobs.close()  # EOF: the worker stops
             except OSError:
                 pass
+            if self._sent == 0:  # still importing matplotlib, nothing written: our own child
+                self._proc.terminate()
             self._proc.join()
             self._result.close()
             self._proc = None
@@ -544,7 +542,7 @@ class BackgroundPlots:
             self._thread = None
 
 
-def _plot_worker(jobs, send, folder: str, parent_ends: tuple = ()) -> None:
+def _plot_worker(jobs, send, parent_ends: tuple = ()) -> None:
     """The forked plotting process: warm up, run the jobs until None (then send ("ok",
     paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
 
@@ -576,7 +574,7 @@ def _plot_worker(jobs, send, folder: str, parent_ends: tuple = ()) -> None:
             pickle.loads(pickle.dumps(exc))
             result = ("error", exc)
         except Exception:
-            result = ("error", OutputError(f"plotting failed: {exc}", folder))
+            result = ("error", OutputError(f"plotting failed: {exc}"))
     send.send((*result, state.seconds))
     send.close()
 
@@ -680,11 +678,24 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     """Run every stage on ``in_path`` (a (T, 41) .npy or a .wav) and write ``out_dir``.
 
     Inputs are all checked before any work (and before anything is written); outputs go to
-    a temporary folder that replaces ``out_dir`` at the end.
+    a temporary folder that replaces ``out_dir`` at the end. The plot worker is started
+    first (it only imports matplotlib until the data arrive), so that its start-up overlaps
+    the checks, the loading, the inversion and the fit; a failed run stops it.
     """
+    opt = options or AnimateOptions()
+    plots = BackgroundPlots(None) if opt.plots else None
+    try:
+        return _animate(in_path, out_dir, opt, plots)
+    except BaseException:
+        if plots is not None:
+            plots.cancel()
+        raise
+
+
+def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundPlots"]
+             ) -> AnimateResult:
     from artic_sim.model import ArticulatorModel
 
-    opt = options or AnimateOptions()
     if opt.controls not in CONTROLS:
         raise DataError(f"--controls must be one of {', '.join(CONTROLS)}, got {opt.controls!r}")
     if not (0 < opt.fps <= 240):
@@ -720,10 +731,9 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     except BaseException:
         _remove_empty(created)
         raise
-    plots = None
     try:
-        if opt.plots:  # started now: matplotlib's import and the layout overlap the fit
-            plots = BackgroundPlots(tmp)
+        if plots is not None:
+            plots.folder = tmp
         times_s = np.arange(len(features)) / FRAME_RATE_HZ
         with timer.stage("inversion"):
             ema_pred = inversion_stage(inversion_model, features)
