@@ -346,12 +346,14 @@ class ActivationFitter:
         return digest.hexdigest()[:20]
 
     def _frame_functions(self, compiled: bool):
-        """(balance, geometry, has_contacts) as :class:`CompiledFunction` s (see __init__)."""
-        if not compiled:
+        """(balance, geometry, has_contacts) as :class:`CompiledFunction` s (see __init__);
+        ``ARTIC_SIM_NO_JIT=1`` (no compiled code) skips the on-disk index as well."""
+        import os
+
+        if not compiled or os.environ.get("ARTIC_SIM_NO_JIT") == "1":
             balance, geometry, has_contacts = self._symbolic_frame_functions()
             return CompiledFunction.uncompiled(balance), CompiledFunction.uncompiled(geometry), has_contacts
         import json
-        import os
 
         from artic_sim.kinematics import casadi_cache_dir
 

@@ -122,3 +122,16 @@ def test_cached_fitter_is_built_once_per_model_and_options(chain):
     assert cached_fitter(Model) is f1
     assert cached_fitter(Model, gn_budget=None) is not f1
     assert cached_fitter(Model, gn_budget=None) is cached_fitter(Model, gn_budget=None)
+
+
+def test_no_jit_runs_the_python_paths_with_the_same_answers(chain, monkeypatch):
+    """ARTIC_SIM_NO_JIT=1: no compiled code at all (not even from the on-disk index)."""
+    m, ids = chain
+    fast = ActivationFitter(m, ids)
+    monkeypatch.setenv("ARTIC_SIM_NO_JIT", "1")
+    plain = ActivationFitter(m, ids)
+    assert not plain._balance.compiled and plain._newton is None and plain._gn_c is None
+    targets = _targets(fast, n_frames=6, seed=6)
+    a, b = fast.fit(targets, initial_qpos=m.qpos_spring), plain.fit(targets, initial_qpos=m.qpos_spring)
+    np.testing.assert_allclose(a.activations, b.activations, atol=1e-7)
+    np.testing.assert_allclose(a.residual_mm, b.residual_mm, atol=1e-7)
