@@ -371,7 +371,7 @@ def save_plots(folder, times_s: np.ndarray, ema_pred_cm: np.ndarray,
 
 class _PlotJobs:
     """The plotting worker's state: runs the messages of :class:`BackgroundPlots` in order
-    (after a first error it skips the rest; ``result()`` reports it)."""
+    (after a first error it skips the rest; ``BackgroundPlots.join()`` raises it)."""
 
     def __init__(self):
         self.paths: list = []
