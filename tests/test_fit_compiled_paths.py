@@ -92,6 +92,7 @@ def test_compiled_gauss_newton_matches_python_on_articulator_frames():
         np.testing.assert_allclose(r1, r2, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_fitter_from_the_on_disk_index_needs_no_casadi_build(chain, tmp_path, monkeypatch):
     m, ids = chain
     monkeypatch.setenv("ARTIC_SIM_CACHE", str(tmp_path))
