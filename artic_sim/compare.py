@@ -21,12 +21,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
 from artic_sim.conventions import COILS, FRAME_RATE_HZ
-from artic_sim.errors import DataError
 
 M_TO_MM = 1000.0
 
