@@ -284,6 +284,7 @@ else:  # the helper fails: the run fails with its one-line message
 
 
 @pytest.mark.gl
+@pytest.mark.slow
 def test_two_rendering_processes_give_the_same_frames(tmp_path):
     """render_stage(processes=2) (a forked helper renders the odd frames) writes the same
     pixels as one process, and a failing helper fails the run with its message, leaving
