@@ -130,8 +130,11 @@ def main() -> int:
           + "; vs targets: " + " ".join(f"{v:.2f}" for v in coil_rmse_mm(sim.coil_positions_m, targets)))
 
     # a whole run, as a program that has the compiled frame terms cached pays it
+    import gc
+
     best = None
     for _ in range(max(1, args.repeats)):
+        gc.collect()  # the fitters above are garbage: not a cost of a run
         c0 = time.process_time()
         fitter = ActivationFitter(model.mj_model, model.coil_site_ids)
         c1 = time.process_time()
