@@ -303,3 +303,71 @@ def test_two_rendering_processes_give_the_same_frames(tmp_path):
         else:
             assert "FAILED rendering helper: RenderError: helper broke (test)" in proc.stdout
             assert "LEFT []" in proc.stdout
+
+
+_WORKER_SCRIPT = """
+import os, sys
+from artic_sim import pipeline
+from artic_sim.cli import sim_animate
+from artic_sim.errors import RenderError
+parent = os.getpid()
+if sys.argv[1] == "broken":  # the rendering worker fails half-way through its video
+    real = pipeline.render_stage
+    def stage(*a, **k):
+        if os.getpid() == parent:
+            raise AssertionError("rendered in the main process")
+        bar = k["bar"]
+        k["bar"] = type("B", (), {"reset": lambda s, total=None: bar.reset(total),
+                                  "update": lambda s, n=1: (_ for _ in ()).throw(
+                                      RenderError("worker broke (test)"))})()
+        return real(*a, **k)
+    pipeline.render_stage = stage
+if sys.argv[1] == "cancel":  # stopped while importing / setting up, and once idle
+    import time
+    for wait_s in (0.0, 2.0):
+        w = pipeline.BackgroundRendering(None, (64, 48), ("midsagittal",), 0)
+        time.sleep(wait_s)
+        t0 = time.perf_counter()
+        w.cancel()
+        assert time.perf_counter() - t0 < 10.0
+    print("CANCELLED")
+    sys.exit(0)
+rc = sim_animate(sys.argv[2:] + ["--quiet"])
+print("IMPORTED", [m for m in ("pyrender", "trimesh") if m in sys.modules])
+sys.exit(rc)
+"""
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_rendering_worker_started_with_the_run(model_dir, inputs, tmp_path):
+    """In a fresh interpreter the video is rendered by the worker forked at the start (the
+    main process never imports pyrender) and is complete; a worker failing mid-video fails
+    the run with its one-line message and leaves nothing behind; a worker cancelled while
+    setting up or while idle stops at once."""
+    import subprocess
+    import sys
+
+    from artic_sim.video import probe_video
+
+    args = [str(inputs / "feats.npy"), "--model", str(model_dir), "--controls", "both",
+            "--size", "96x72", "--fps", "30", "--antialias", "0", "--audio",
+            str(inputs / "speech.wav")]
+    out = tmp_path / "ok"
+    proc = subprocess.run([sys.executable, "-c", _WORKER_SCRIPT, "ok", *args, "--out", str(out)],
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "IMPORTED []" in proc.stdout
+    info = probe_video(out / "animation.mp4")
+    assert info["size"] == (96, 72) and info["n_frames"] >= 4 and info["audio_codec"]
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    proc = subprocess.run([sys.executable, "-c", _WORKER_SCRIPT, "broken", *args, "--out",
+                           str(bad / "run")], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    err = proc.stderr.strip()
+    assert "worker broke (test)" in err and "\n" not in err
+    assert list(bad.iterdir()) == []
+    proc = subprocess.run([sys.executable, "-c", _WORKER_SCRIPT, "cancel"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "CANCELLED" in proc.stdout, proc.stderr[-2000:]
