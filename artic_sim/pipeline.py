@@ -24,7 +24,7 @@ import numpy as np
 
 from artic_sim.conventions import COILS, EMA_CHANNELS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS
 from artic_sim.data.ema import read_ema_cm
-from artic_sim.errors import DataError, OutputError, RenderError
+from artic_sim.errors import DataError, OutputError
 
 CONTROLS = ("physics", "analytic", "both")
 STAGES = ("features", "setup", "inversion", "calibration", "analytic", "fit", "simulation", "rendering",
@@ -175,7 +175,7 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
                  size: Optional[tuple[int, int]] = None, audio_path=None,
                  targets_m: Optional[np.ndarray] = None, png_dir=None,
                  views: Sequence[str] = ("midsagittal", "three_quarter"), msaa_samples: int = 4,
-                 bar=None, processes: Optional[int] = 1, renderer=None) -> int:
+                 bar=None, processes: Optional[int] = 1) -> int:
     """Render trajectories to an MP4 (and optionally PNG frames).
 
     Args:
@@ -191,8 +191,6 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
         processes: 1 = this process renders every frame; 2 = a forked helper process
             renders every other frame (where no GL context was made in this process yet;
             else 1); None = 2 on 2+ CPUs (``artic_sim.render.VideoFrames``).
-        renderer: an ``artic_sim.render.Renderer`` of the panel size to draw with (left
-            open), or None for a new one.
     Returns the number of video frames.
     """
     from artic_sim.meshes import mj_model_of
@@ -210,8 +208,7 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
     targets = None if targets_m is None else resample_frames(targets_m, FRAME_RATE_HZ, fps)
     # the frames first (it may fork a rendering helper), then the encoder process
     with VideoFrames(articulator, rows, targets, pw, ph, views=views,
-                     msaa_samples=msaa_samples, processes=processes,
-                     renderer=renderer) as frames:
+                     msaa_samples=msaa_samples, processes=processes) as frames:
         writer = None
         if out_path is not None:
             writer = VideoWriter(out_path, pw * len(views), ph * len(labels), fps, audio_path)
@@ -448,7 +445,6 @@ class BackgroundPlots:
             ctx = mp.get_context("fork")
             jobs_recv, self._jobs = ctx.Pipe(duplex=False)
             self._result, result_send = ctx.Pipe(duplex=False)
-            _PARENT_ENDS.extend([self._jobs, self._result])
             self._proc = ctx.Process(target=_plot_worker,
                                      args=(jobs_recv, result_send,
                                            (self._jobs, self._result)),
@@ -507,7 +503,6 @@ class BackgroundPlots:
                     "the plotting process ended without a result", self.folder or "plots")
             self._proc.join()
             self._result.close()
-            _forget_ends(self._jobs, self._result)
             self._proc = None
             if status == "ok":
                 self.paths = [Path(p) for p in value]
@@ -535,7 +530,6 @@ class BackgroundPlots:
                 self._proc.terminate()
             self._proc.join()
             self._result.close()
-            _forget_ends(self._jobs, self._result)
             self._proc = None
         elif self._thread is not None:
             while True:  # drop what is still queued
@@ -558,7 +552,6 @@ def _plot_worker(jobs, send, parent_ends: tuple = ()) -> None:
 
     for conn in parent_ends:
         conn.close()
-    _close_inherited_ends()
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     state = _PlotJobs()
@@ -586,183 +579,6 @@ def _plot_worker(jobs, send, parent_ends: tuple = ()) -> None:
     send.close()
 
 
-# connections this process holds to its workers (their parent ends): a worker forked later
-# inherits them and must close them, or a worker would never see EOF on its jobs pipe
-_PARENT_ENDS: list = []
-
-
-def _close_inherited_ends(keep: tuple = ()) -> None:
-    """In a freshly forked worker: close the parent's ends of the other workers' pipes."""
-    for conn in list(_PARENT_ENDS):
-        if not any(conn is k for k in keep):
-            try:
-                conn.close()
-            except OSError:
-                pass
-    _PARENT_ENDS.clear()
-
-
-def _forget_ends(*conns) -> None:
-    for conn in conns:
-        for i, c in enumerate(_PARENT_ENDS):
-            if c is conn:
-                del _PARENT_ENDS[i]
-                break
-
-
-class _PipeBar:
-    """A progress bar whose updates go down a pipe (the rendering worker's)."""
-
-    def __init__(self, send):
-        self._send = send
-
-    def update(self, n: int = 1) -> None:
-        self._send.send(("progress", int(n)))
-
-    def reset(self, total: Optional[int] = None) -> None:
-        self._send.send(("total", total))
-
-    def close(self) -> None:
-        pass
-
-
-class BackgroundRendering:
-    """The rendering stage in a forked worker process started with the run, so that
-    pyrender's import (~0.9 s, trimesh under it), the Renderer's construction and the
-    shaders' compilation overlap the inversion and the fit on the second core; the main
-    process then only relays the progress. Used where it is safe: ``fork`` available and
-    no GL context made in this process yet (``artic_sim.render.gl_context_made``); else
-    :func:`render_stage` runs in this process, as before.
-
-    ``render(**render_stage arguments)`` sends the job and waits: the number of video
-    frames, or the worker's error raised (a RenderError where it cannot be pickled).
-    ``cancel()`` stops the worker (SIGTERM: it aborts the video being written).
-
-    Args:
-        articulator_path: the MJCF scene (None: the bundled one), loaded again in the worker.
-        panel_size: (w, h) pixels of each view; views, msaa_samples: as ``Renderer``.
-    """
-
-    def __init__(self, articulator_path, panel_size: tuple, views: Sequence[str],
-                 msaa_samples: int):
-        import multiprocessing as mp
-
-        ctx = mp.get_context("fork")
-        jobs_recv, self._jobs = ctx.Pipe(duplex=False)
-        self._result, result_send = ctx.Pipe(duplex=False)
-        _PARENT_ENDS.extend([self._jobs, self._result])
-        self._sent = False
-        self._proc = ctx.Process(target=_render_worker, name="artic-render", daemon=True,
-                                 args=(jobs_recv, result_send, (self._jobs, self._result),
-                                       articulator_path, tuple(panel_size), tuple(views),
-                                       int(msaa_samples)))
-        self._proc.start()
-        jobs_recv.close()
-        result_send.close()
-
-    @staticmethod
-    def usable() -> bool:
-        import multiprocessing as mp
-
-        from artic_sim.render import gl_context_made
-
-        return "fork" in mp.get_all_start_methods() and not gl_context_made()
-
-    def render(self, qpos_rows: dict, out_path, *, bar=None, **kwargs) -> int:
-        self._sent = True
-        try:
-            self._jobs.send((qpos_rows, out_path, kwargs))
-        except (BrokenPipeError, OSError):
-            pass  # the worker died: its EOF below says so
-        while True:
-            try:
-                tag, value = self._result.recv()
-            except (EOFError, OSError):
-                raise RenderError("the rendering process ended without a result") from None
-            if tag == "progress":
-                if bar is not None:
-                    bar.update(value)
-            elif tag == "total":
-                if bar is not None:
-                    bar.reset(total=value)
-            elif tag == "ok":
-                self._finish()
-                return int(value)
-            else:
-                self._finish()
-                raise value
-
-    def _finish(self) -> None:
-        if self._proc is not None:
-            self._proc.join()
-            self._proc = None
-            for conn in (self._jobs, self._result):
-                conn.close()
-            _forget_ends(self._jobs, self._result)
-
-    def cancel(self) -> None:
-        """Stop the worker (it deletes the video it was writing) and wait for it."""
-        if self._proc is None:
-            return
-        self._jobs.close()  # EOF for a worker still waiting for its job
-        if self._proc.is_alive():
-            self._proc.terminate()
-        self._finish()
-
-
-def _render_worker(jobs, send, parent_ends, articulator_path, panel_size, views,
-                   msaa_samples) -> None:
-    """The forked rendering process: build the Renderer, wait for the job, run
-    :func:`render_stage` with it, send ("ok", frames) or ("error", exception)."""
-    import signal
-
-    def stop(*_):
-        raise SystemExit(1)  # unwinds render_stage: the encoder is stopped, its file deleted
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    signal.signal(signal.SIGTERM, stop)
-    for conn in parent_ends:
-        conn.close()
-    _close_inherited_ends()
-    renderer = setup_error = None
-    try:
-        from artic_sim.model import ArticulatorModel
-        from artic_sim.render import Renderer
-
-        articulator = ArticulatorModel.load(articulator_path)
-        renderer = Renderer(articulator, *panel_size, views=views, msaa_samples=msaa_samples)
-        renderer.render_frame(renderer.meshes.home_qpos)  # compiles the shaders now
-    except SystemExit:
-        raise  # cancelled while setting up
-    except BaseException as exc:
-        setup_error = exc
-    try:
-        job = jobs.recv()
-    except (EOFError, OSError):
-        job = None  # cancelled
-    try:
-        if job is not None:
-            if setup_error is not None:
-                raise setup_error
-            qpos_rows, out_path, kwargs = job
-            n = render_stage(articulator, qpos_rows, out_path, bar=_PipeBar(send),
-                             renderer=renderer, **kwargs)
-            send.send(("ok", n))
-    except BaseException as exc:
-        if job is not None:
-            try:
-                import pickle
-
-                pickle.loads(pickle.dumps(exc))
-                send.send(("error", exc))
-            except Exception:
-                send.send(("error", RenderError(f"rendering failed: {exc}")))
-    finally:
-        if renderer is not None:
-            renderer.close()
-        send.close()
-
-
 # --------------------------------------------------------------------------- the run
 @dataclass
 class AnimateOptions:
@@ -780,9 +596,6 @@ class AnimateOptions:
     plots: bool = True  # coil_trajectories.png and activations.png (drawn in parallel)
     msaa_samples: int = 4
     render_processes: int = 1  # 2: a forked helper renders every other video frame
-    # render in a worker forked at the start (pyrender's import and the Renderer's set-up
-    # overlap the fit): None = where safe (fork, no GL context in this process), False = no
-    render_worker: Optional[bool] = None
     views: tuple = ("midsagittal", "three_quarter")
     force: bool = False
     progress: bool = True
@@ -871,24 +684,16 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     """
     opt = options or AnimateOptions()
     plots = BackgroundPlots(None) if opt.plots else None
-    rendering = None
     try:
-        if ((opt.video or opt.png_frames) and opt.render_processes == 1
-                and opt.render_worker is not False and BackgroundRendering.usable()):
-            panels = panel_layout(opt.size, 2 if opt.controls == "both" else 1, len(opt.views))
-            rendering = BackgroundRendering(opt.articulator_path, panels, opt.views,
-                                            opt.msaa_samples)
-        return _animate(in_path, out_dir, opt, plots, rendering)
+        return _animate(in_path, out_dir, opt, plots)
     except BaseException:
-        if rendering is not None:
-            rendering.cancel()
         if plots is not None:
             plots.cancel()
         raise
 
 
-def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundPlots"],
-             rendering: Optional["BackgroundRendering"] = None) -> AnimateResult:
+def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundPlots"]
+             ) -> AnimateResult:
     from artic_sim.model import ArticulatorModel
 
     if opt.controls not in CONTROLS:
@@ -964,14 +769,12 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
         n_video = 0
         if opt.video or opt.png_frames:
             with timer.stage("rendering", total=1, unit="frame") as bar:
-                job = dict(fps=opt.fps, size=opt.size, audio_path=audio, targets_m=targets_m,
-                           png_dir=tmp / "frames" if opt.png_frames else None,
-                           views=opt.views, msaa_samples=opt.msaa_samples)
-                if rendering is not None:  # the worker started with the run
-                    n_video = rendering.render(rows, video_path, bar=bar, **job)
-                else:
-                    n_video = render_stage(articulator, rows, video_path, bar=bar,
-                                           processes=opt.render_processes, **job)
+                n_video = render_stage(
+                    articulator, rows, video_path, fps=opt.fps, size=opt.size,
+                    audio_path=audio, targets_m=targets_m,
+                    png_dir=tmp / "frames" if opt.png_frames else None,
+                    views=opt.views, msaa_samples=opt.msaa_samples, bar=bar,
+                    processes=opt.render_processes)
 
         with timer.stage("report"):
             report = _write_outputs(tmp, features, ema_pred, targets_m, calibration,
@@ -984,12 +787,11 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        for worker in (rendering, plots):
-            if worker is not None:
-                try:
-                    worker.cancel()  # the workers write into tmp: stop them before removing
-                except BaseException:
-                    pass
+        if plots is not None:
+            try:
+                plots.cancel()  # the worker writes into tmp: let it stop before removing
+            except BaseException:
+                pass
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise

@@ -772,13 +772,11 @@ class VideoFrames:
         rows: {label: qpos (N, nq) at the video frame rate}, all of N frames.
         targets_m: coil targets (N, n, 3) m per video frame, or None.
         width, height: each panel's size in pixels; views, msaa_samples: as ``Renderer``.
-        renderer: a ``Renderer`` (of panels width x height) to draw with instead of a new
-            one (then one process); it is left open.
     """
 
     def __init__(self, model, rows: dict, targets_m: Optional[np.ndarray], width: int,
                  height: int, views: Sequence = DEFAULT_VIEWS, msaa_samples: int = 4,
-                 processes: Optional[int] = 1, renderer: Optional["Renderer"] = None):
+                 processes: Optional[int] = 1):
         self.rows = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
         self.labels = list(self.rows)
         self.n_frames = len(next(iter(self.rows.values()))) if self.rows else 0
@@ -790,20 +788,12 @@ class VideoFrames:
 
         if processes is None:
             processes = 2 if ((os.cpu_count() or 1) > 1 and self.n_frames >= 4) else 1
-        if ("fork" not in mp.get_all_start_methods() or gl_context_made() or self.n_frames < 2
-                or renderer is not None):
+        if "fork" not in mp.get_all_start_methods() or gl_context_made() or self.n_frames < 2:
             processes = 1
         self.processes = max(1, min(2, int(processes)))
         self._model = model
         self._renderer: Optional[Renderer] = None
         self._proc = self._conn = None
-        self._own_renderer = renderer is None
-        if renderer is not None:  # the caller's, of this size and these views; not closed here
-            if (renderer.width, renderer.height) != (self.width, self.height):
-                raise RenderError(f"renderer is {renderer.width}x{renderer.height}, frames "
-                                  f"want {self.width}x{self.height} panels")
-            self._renderer = renderer
-            return
         if self.processes == 2:
             self._start_helper()
         try:
@@ -856,9 +846,9 @@ class VideoFrames:
                 self._proc.terminate()
                 self._proc.join()
             self._proc = None
-        if self._renderer is not None and self._own_renderer:
+        if self._renderer is not None:
             self._renderer.close()
-        self._renderer = None
+            self._renderer = None
 
     def __enter__(self):
         return self
