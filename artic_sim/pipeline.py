@@ -432,22 +432,22 @@ class BackgroundPlots:
     ``cancel()`` stops it without drawing more (on a failed run). ``seconds`` is the wall
     time the worker spent (it overlaps the other stages, so it is not a stage of its own)."""
 
-    def __init__(self, folder=None, *args, **kwargs):
+    _shared: Optional["BackgroundPlots"] = None  # the kept worker (see shared())
+
+    def __init__(self, folder=None, *args, persistent: bool = False, **kwargs):
         import multiprocessing as mp
 
-        self.seconds = 0.0
-        self.paths: list = []
-        self.folder = None if folder is None else Path(folder)  # where the PNGs go
-        self._sent = 0  # jobs sent
-        self._error: Optional[BaseException] = None
+        self._new_run(folder)
         self._proc = self._thread = None
+        self.persistent = False
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             jobs_recv, self._jobs = ctx.Pipe(duplex=False)
             self._result, result_send = ctx.Pipe(duplex=False)
+            self.persistent = bool(persistent)
             self._proc = ctx.Process(target=_plot_worker,
                                      args=(jobs_recv, result_send,
-                                           (self._jobs, self._result)),
+                                           (self._jobs, self._result), self.persistent),
                                      name="artic-plots", daemon=True)
             self._proc.start()
             jobs_recv.close()
@@ -470,6 +470,41 @@ class BackgroundPlots:
             self._thread.start()
         if args or kwargs:
             self._send("all", (self.folder, *args), kwargs)
+
+    def _new_run(self, folder) -> None:
+        self.seconds = 0.0
+        self.paths: list = []
+        self.folder = None if folder is None else Path(folder)  # where the PNGs go
+        self._sent = 0  # jobs sent this run
+        self._error: Optional[BaseException] = None
+
+    @classmethod
+    def shared(cls, folder=None) -> "BackgroundPlots":
+        """The worker kept between runs in this process (started on first use): a
+        server or a batch of utterances pays matplotlib's import once, not per run.
+        Where fork is missing, a new (thread) worker per run."""
+        kept = cls._shared
+        if kept is not None and kept._proc is not None and kept._proc.is_alive():
+            kept._new_run(folder)
+            return kept
+        new = cls(folder, persistent=True)
+        cls._shared = new if new.persistent else None
+        return new
+
+    def _drop(self) -> None:
+        """The worker is gone or unusable: close our ends, forget it."""
+        for conn in (self._jobs, self._result):
+            try:
+                conn.close()
+            except OSError:
+                pass
+        if self._proc is not None:
+            if self._proc.is_alive():
+                self._proc.terminate()
+            self._proc.join()
+            self._proc = None
+        if BackgroundPlots._shared is self:
+            BackgroundPlots._shared = None
 
     def _send(self, kind: str, args: tuple, kwargs: Optional[dict] = None) -> None:
         message = (kind, args, kwargs or {})
@@ -496,14 +531,17 @@ class BackgroundPlots:
         if self._proc is not None:
             try:
                 self._jobs.send(None)  # no more jobs: report
-                self._jobs.close()
+                if not self.persistent:
+                    self._jobs.close()
                 status, value, self.seconds = self._result.recv()
             except (EOFError, BrokenPipeError, OSError):
                 status, value = "error", OutputError(
                     "the plotting process ended without a result", self.folder or "plots")
-            self._proc.join()
-            self._result.close()
-            self._proc = None
+                self.persistent = False
+            if not self.persistent:
+                self._proc.join()
+                self._result.close()
+                self._proc = None
             if status == "ok":
                 self.paths = [Path(p) for p in value]
             else:
@@ -520,7 +558,17 @@ class BackgroundPlots:
 
     def cancel(self) -> None:
         """Stop the worker after the job it is on (nothing more is drawn) and wait for it,
-        so a failed run can remove the folder it writes into."""
+        so a failed run can remove the folder it writes into. A kept worker
+        (:meth:`shared`) drops this run's jobs, acknowledges, and stays."""
+        if self._proc is not None and self.persistent:
+            try:
+                self._jobs.send("cancel")
+                while self._result.recv()[0] != "cancelled":
+                    pass
+                return
+            except (EOFError, BrokenPipeError, OSError):
+                self._drop()
+                return
         if self._proc is not None:
             try:
                 self._jobs.close()  # EOF: the worker stops
@@ -542,9 +590,25 @@ class BackgroundPlots:
             self._thread = None
 
 
-def _plot_worker(jobs, send, parent_ends: tuple = ()) -> None:
+def _plot_result(state: _PlotJobs) -> tuple:
+    """(("ok", paths) or ("error", exception), seconds) of one run's jobs."""
+    if state.error is None:
+        return ("ok", [str(p) for p in state.paths], state.seconds)
+    exc = state.error
+    try:
+        import pickle
+
+        pickle.loads(pickle.dumps(exc))
+        return ("error", exc, state.seconds)
+    except Exception:
+        return ("error", OutputError(f"plotting failed: {exc}"), state.seconds)
+
+
+def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) -> None:
     """The forked plotting process: warm up, run the jobs until None (then send ("ok",
     paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
+    ``persistent``: after None, wait for the next run's jobs; "cancel" drops the current
+    run's and is acknowledged with ("cancelled", None, 0.0).
 
     ``parent_ends``: the main process's ends of the two pipes, inherited by the fork and
     closed here (else the jobs pipe would never reach EOF)."""
@@ -560,22 +624,17 @@ def _plot_worker(jobs, send, parent_ends: tuple = ()) -> None:
         try:
             message = jobs.recv()
         except (EOFError, OSError):
-            return  # cancelled
-        if message is None:
-            break
-        state.run(message)
-    if state.error is None:
-        result = ("ok", [str(p) for p in state.paths])
-    else:
-        exc = state.error
-        try:
-            import pickle
-
-            pickle.loads(pickle.dumps(exc))
-            result = ("error", exc)
-        except Exception:
-            result = ("error", OutputError(f"plotting failed: {exc}"))
-    send.send((*result, state.seconds))
+            return  # cancelled (or the main process is gone)
+        if message == "cancel":
+            state = _PlotJobs()
+            send.send(("cancelled", None, 0.0))
+        elif message is None:
+            send.send(_plot_result(state))
+            if not persistent:
+                break
+            state = _PlotJobs()
+        else:
+            state.run(message)
     send.close()
 
 
@@ -594,6 +653,9 @@ class AnimateOptions:
     video: bool = True
     png_frames: bool = False
     plots: bool = True  # coil_trajectories.png and activations.png (drawn in parallel)
+    # keep the plot worker for the next run in this process (BackgroundPlots.shared): a
+    # server or a batch pays matplotlib's import once
+    keep_plot_worker: bool = False
     msaa_samples: int = 4
     render_processes: int = 1  # 2: a forked helper renders every other video frame
     views: tuple = ("midsagittal", "three_quarter")
@@ -683,7 +745,9 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     the checks, the loading, the inversion and the fit; a failed run stops it.
     """
     opt = options or AnimateOptions()
-    plots = BackgroundPlots(None) if opt.plots else None
+    plots = None
+    if opt.plots:
+        plots = BackgroundPlots.shared() if opt.keep_plot_worker else BackgroundPlots(None)
     try:
         return _animate(in_path, out_dir, opt, plots)
     except BaseException:

@@ -11,7 +11,8 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
                         other frame)
     warm                no video and video 640x480, each the second run inside one process
                         (imports done, caches warm): the per-utterance work a long input
-                        or a server sees, per stage
+                        or a server sees, per stage; with the plot worker kept between runs
+                        (keep_plot_worker, what a server sets) and, for no video, without
     imports             a fresh interpreter importing what a run's main process needs
                         (mujoco, scipy, casadi ...; pyrender etc. for video), what the plot
                         worker imports (matplotlib), and torch (which inference no longer
@@ -133,15 +134,18 @@ def import_cost(modules) -> tuple[float, float]:
     return full[0] - bare[0], full[1] - bare[1]
 
 
-def warm_run(args_in: list, model, work: Path, video: bool) -> dict:
+def warm_run(args_in: list, model, work: Path, video: bool, keep: bool = True) -> dict:
     """Two runs in one process, the second measured: imports done, models loaded once more
-    (the per-frame throughput a long input or a server would see)."""
+    (the per-frame throughput a long input or a server would see). ``keep``: the plot
+    worker is kept between the runs (``AnimateOptions(keep_plot_worker=True)``, what a
+    server sets), else each run forks a new one (which imports matplotlib again)."""
     from artic_sim.pipeline import AnimateOptions, animate
 
     audio = args_in[2] if len(args_in) > 2 else None
     opt = AnimateOptions(model_dir=None if model is None else Path(model), audio_path=audio,
-                         size=(640, 480), fps=30.0, progress=False, force=True, video=video)
-    out = work / ("warm_video" if video else "warm_no_video")
+                         size=(640, 480), fps=30.0, progress=False, force=True, video=video,
+                         keep_plot_worker=keep)
+    out = work / ("warm_video" if video else "warm_no_video") / ("kept" if keep else "new")
     animate(args_in[0], out, opt)
     c0 = time.process_time()
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -187,11 +191,12 @@ def main() -> int:
             imp_wall, imp_cpu = import_cost(modules)
             print(f"    {what:<42}{imp_wall:6.2f} s wall {imp_cpu:6.2f} s CPU  "
                   f"({', '.join(modules)})")
-        for video in (False, True):
+        for video, keep in ((False, False), (False, True), (True, True)):
             name = "video 640x480" if video else "no video"
-            rep = warm_run(args_in, args.model, work, video)
+            rep = warm_run(args_in, args.model, work, video, keep)
             rtf = speech_s / rep["compute_s"]
-            print(f"\nwarm {name} (second run in one process): {rtf:.2f} x real time "
+            how = "plot worker kept" if keep else "a new plot worker per run"
+            print(f"\nwarm {name} (second run in one process, {how}): {rtf:.2f} x real time "
                   f"({rep['compute_s']:.2f} s; target >= {TARGETS[name]:g} x -> ratio "
                   f"{rtf / TARGETS[name]:.2f}; CPU time {rep['cpu_s']:.2f} s = "
                   f"{speech_s / rep['cpu_s']:.2f} x real time)")

@@ -303,3 +303,46 @@ def test_two_rendering_processes_give_the_same_frames(tmp_path):
         else:
             assert "FAILED rendering helper: RenderError: helper broke (test)" in proc.stdout
             assert "LEFT []" in proc.stdout
+
+
+_KEPT_WORKER_SCRIPT = """
+import sys
+from pathlib import Path
+from artic_sim import pipeline
+from artic_sim.errors import SimulationError
+feats, model, out = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+opt = pipeline.AnimateOptions(model_dir=model, video=False, progress=False,
+                              keep_plot_worker=True)
+pids = []
+for k in range(4):
+    if k == 2:  # a failing run: its jobs are dropped, the worker stays
+        real = pipeline.fit_stage
+        def boom(*a, **kw):
+            raise SimulationError("unstable (test)")
+        pipeline.fit_stage = boom
+        try:
+            pipeline.animate(feats, out / f"run{k}", opt)
+        except SimulationError:
+            pass
+        pipeline.fit_stage = real
+    else:
+        rep = pipeline.animate(feats, out / f"run{k}", opt).report
+        assert {"coil_trajectories.png", "activations.png"} <= set(rep["outputs"])
+    pids.append(pipeline.BackgroundPlots._shared._proc.pid)
+print("PIDS", len(set(pids)), sorted(p.name for p in out.iterdir()))
+"""
+
+
+def test_kept_plot_worker_serves_several_runs(model_dir, inputs, tmp_path):
+    """AnimateOptions(keep_plot_worker=True): one plot worker draws the plots of several
+    runs in one process, a failed run in between leaves nothing behind and the worker
+    serves the next run."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "runs"
+    out.mkdir()
+    proc = subprocess.run([sys.executable, "-c", _KEPT_WORKER_SCRIPT, str(inputs / "feats.npy"),
+                           str(model_dir), str(out)], capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "PIDS 1 ['run0', 'run1', 'run3']" in proc.stdout
