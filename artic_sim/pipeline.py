@@ -319,6 +319,14 @@ class CoilFigure:
             ax.set_ylim(lo - pad, hi + pad)
             ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
 
+    def predraw(self) -> None:
+        """Draw once now (idle time in the worker): the tick artists and text layouts are
+        made, so :meth:`finish` costs less."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        self._set_ranges(self.traces)
+        FigureCanvasAgg(self.fig).draw()
+
     def finish(self, folder, ema_sim_cm: dict) -> Path:
         """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
         all_traces = []
@@ -333,26 +341,48 @@ class CoilFigure:
         return _save_figure(self.fig, Path(folder) / "coil_trajectories.png")
 
 
+class ActivationsFigure:
+    """activations.png in two steps: the layout (axes, muscle names, colour bar) first,
+    the activations (T, M) in [0, 1] as a heat map, muscles x time, in :meth:`finish`."""
+
+    def __init__(self, times_s: np.ndarray, muscle_names: Sequence[str]):
+        from matplotlib.figure import Figure
+
+        times_s = np.asarray(times_s, dtype=np.float64)
+        t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
+        self.shape = (len(muscle_names), len(times_s))
+        self.fig = fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5))
+        ax = fig.subplots()
+        self.image = ax.imshow(np.zeros(self.shape), aspect="auto", origin="lower",
+                               extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
+                               vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
+        ax.set_yticks(range(len(muscle_names)), labels=list(muscle_names), fontsize=7)
+        ax.set_xticks(_nice_ticks(0.0, t_end, 5))
+        ax.set_xlabel("time (s)")
+        cbar = fig.colorbar(self.image, ax=ax, label="activation")
+        cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
+        ax.set_title("muscle activations")
+        fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
+
+    def predraw(self) -> None:
+        """Draw once now (idle time in the worker), so :meth:`finish` costs less."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(self.fig).draw()
+
+    def finish(self, folder, activations: np.ndarray) -> Path:
+        a = np.asarray(activations, dtype=np.float64).T
+        if a.shape != self.shape:
+            raise DataError(f"activations have shape {a.T.shape}, the figure was laid out "
+                            f"for {self.shape[::-1]}")
+        self.image.set_data(a)
+        return _save_figure(self.fig, Path(folder) / "activations.png")
+
+
 def plot_activations(folder, times_s: np.ndarray, activations: np.ndarray,
                      muscle_names: Sequence[str]) -> Path:
     """activations.png: the heat map of activations (T, M) in [0, 1], muscles x time."""
-    from matplotlib.figure import Figure
-
-    times_s = np.asarray(times_s, dtype=np.float64)
-    t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
-    fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5))
-    ax = fig.subplots()
-    im = ax.imshow(np.asarray(activations).T, aspect="auto", origin="lower",
-                   extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
-                   vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
-    ax.set_yticks(range(len(muscle_names)), labels=list(muscle_names), fontsize=7)
-    ax.set_xticks(_nice_ticks(0.0, t_end, 5))
-    ax.set_xlabel("time (s)")
-    cbar = fig.colorbar(im, ax=ax, label="activation")
-    cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
-    ax.set_title("muscle activations")
-    fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
-    return _save_figure(fig, Path(folder) / "activations.png")
+    return ActivationsFigure(times_s, muscle_names).finish(folder, activations)
 
 
 def save_plots(folder, times_s: np.ndarray, ema_pred_cm: np.ndarray,
@@ -378,6 +408,8 @@ class _PlotJobs:
         self.error: Optional[BaseException] = None
         self.seconds = 0.0
         self._coils: Optional[CoilFigure] = None
+        self._acts: Optional[ActivationsFigure] = None
+        self._to_predraw: list = []  # figures laid out, not yet drawn once
 
     def warm_up(self) -> None:
         """Import matplotlib's figure and Agg canvas (the half second a cold process pays)
@@ -402,17 +434,41 @@ class _PlotJobs:
         try:
             if kind == "coils_begin":
                 self._coils = CoilFigure(*args, **kwargs)
+                self._to_predraw.append(self._coils)
             elif kind == "coils_finish":
                 self.paths.append(self._coils.finish(*args, **kwargs))
                 self._coils = None
+            elif kind == "activations_begin":
+                self._acts = ActivationsFigure(*args, **kwargs)
+                self._to_predraw.append(self._acts)
             elif kind == "activations":
-                self.paths.append(plot_activations(*args, **kwargs))
+                folder, times_s, activations, names = args
+                if self._acts is not None and self._acts.shape == (len(names), len(times_s)):
+                    self.paths.append(self._acts.finish(folder, activations))
+                else:
+                    self.paths.append(plot_activations(*args, **kwargs))
+                self._acts = None
             elif kind == "all":
                 self.paths.extend(save_plots(*args, **kwargs))
             else:
                 raise ValueError(f"unknown plot job {kind!r}")
         except BaseException as exc:  # handed to join()
             self.error = exc
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def idle(self) -> None:
+        """With no job waiting: draw one laid-out figure once (it makes its finish cheaper)."""
+        if self.error is not None or not self._to_predraw:
+            return
+        fig = self._to_predraw.pop(0)
+        if fig is not self._coils and fig is not self._acts:
+            return  # already finished
+        t0 = time.perf_counter()
+        try:
+            fig.predraw()
+        except Exception:
+            pass  # the finish will draw (and report) it
         finally:
             self.seconds += time.perf_counter() - t0
 
@@ -522,6 +578,9 @@ class BackgroundPlots:
 
     def coils_finish(self, ema_sim_cm: dict) -> None:
         self._send("coils_finish", (self.folder, ema_sim_cm))
+
+    def activations_begin(self, times_s, muscle_names) -> None:
+        self._send("activations_begin", (times_s, list(muscle_names)))
 
     def activations(self, times_s, activations, muscle_names) -> None:
         self._send("activations", (self.folder, times_s, activations, list(muscle_names)))
@@ -635,6 +694,8 @@ def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) 
             state = _PlotJobs()
         else:
             state.run(message)
+            while not jobs.poll() and state._to_predraw and state.error is None:
+                state.idle()  # nothing to do: draw a laid-out figure once
     send.close()
 
 
@@ -803,6 +864,8 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
             ema_pred = inversion_stage(inversion_model, features)
         if plots is not None:
             plots.coils_begin(times_s, ema_pred, reference)
+            if opt.controls in ("physics", "both"):
+                plots.activations_begin(times_s, articulator.muscle_names)
         with timer.stage("calibration"):
             calibration, targets_m = calibration_stage(ema_pred, articulator)
         with timer.stage("analytic"):
