@@ -199,11 +199,12 @@ def main() -> int:
             print(f"\nwarm {name} (second run in one process, {how}): {rtf:.2f} x real time "
                   f"({rep['compute_s']:.2f} s; target >= {TARGETS[name]:g} x -> ratio "
                   f"{rtf / TARGETS[name]:.2f}; CPU time {rep['cpu_s']:.2f} s = "
-                  f"{speech_s / rep['cpu_s']:.2f} x real time)")
+                  f"{speech_s / rep['cpu_s']:.2f} x real time"
+                  f"{', the kept worker not counted' if keep else ''})")
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
             for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job} drawn in parallel (forked process): {sec:.2f} s)")
+                print(f"    ({job} drawn in parallel (forked process): {sec:.2f} s busy)")
         ours, stock = render_baseline(Path(best["no video"]["out"]))
         print(f"\nrendering 640x480 (two 320x480 views, 4x MSAA), CPU time per frame: "
               f"{ours * 1e3:.1f} ms vs stock pyrender shading {stock * 1e3:.1f} ms: "
