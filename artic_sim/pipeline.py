@@ -319,14 +319,6 @@ class CoilFigure:
             ax.set_ylim(lo - pad, hi + pad)
             ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
 
-    def predraw(self) -> None:
-        """Draw once now (idle time in the worker): the tick artists and text layouts are
-        made, so :meth:`finish` costs less."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-        self._set_ranges(self.traces)
-        FigureCanvasAgg(self.fig).draw()
-
     def finish(self, folder, ema_sim_cm: dict) -> Path:
         """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
         all_traces = []
@@ -363,12 +355,6 @@ class ActivationsFigure:
         cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
         ax.set_title("muscle activations")
         fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
-
-    def predraw(self) -> None:
-        """Draw once now (idle time in the worker), so :meth:`finish` costs less."""
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-        FigureCanvasAgg(self.fig).draw()
 
     def finish(self, folder, activations: np.ndarray) -> Path:
         a = np.asarray(activations, dtype=np.float64).T
@@ -409,7 +395,6 @@ class _PlotJobs:
         self.seconds = 0.0
         self._coils: Optional[CoilFigure] = None
         self._acts: Optional[ActivationsFigure] = None
-        self._to_predraw: list = []  # figures laid out, not yet drawn once
 
     def warm_up(self) -> None:
         """Import matplotlib's figure and Agg canvas (the half second a cold process pays)
@@ -434,13 +419,11 @@ class _PlotJobs:
         try:
             if kind == "coils_begin":
                 self._coils = CoilFigure(*args, **kwargs)
-                self._to_predraw.append(self._coils)
             elif kind == "coils_finish":
                 self.paths.append(self._coils.finish(*args, **kwargs))
                 self._coils = None
             elif kind == "activations_begin":
                 self._acts = ActivationsFigure(*args, **kwargs)
-                self._to_predraw.append(self._acts)
             elif kind == "activations":
                 folder, times_s, activations, names = args
                 if self._acts is not None and self._acts.shape == (len(names), len(times_s)):
@@ -454,21 +437,6 @@ class _PlotJobs:
                 raise ValueError(f"unknown plot job {kind!r}")
         except BaseException as exc:  # handed to join()
             self.error = exc
-        finally:
-            self.seconds += time.perf_counter() - t0
-
-    def idle(self) -> None:
-        """With no job waiting: draw one laid-out figure once (it makes its finish cheaper)."""
-        if self.error is not None or not self._to_predraw:
-            return
-        fig = self._to_predraw.pop(0)
-        if fig is not self._coils and fig is not self._acts:
-            return  # already finished
-        t0 = time.perf_counter()
-        try:
-            fig.predraw()
-        except Exception:
-            pass  # the finish will draw (and report) it
         finally:
             self.seconds += time.perf_counter() - t0
 
@@ -694,8 +662,6 @@ def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) 
             state = _PlotJobs()
         else:
             state.run(message)
-            while not jobs.poll() and state._to_predraw and state.error is None:
-                state.idle()  # nothing to do: draw a laid-out figure once
     send.close()
 
 
