@@ -78,8 +78,15 @@ def test_resume_equals_uninterrupted_run(data, tmp_path):
     train_on(full, train, valid, tmp_path / "full", device="cpu", log=_quiet)
     train_on(part, train, valid, tmp_path / "resumed", device="cpu", log=_quiet)
     logs = []
-    train_on(full, train, valid, tmp_path / "resumed", device="cpu", resume=True, log=logs.append)
+    cfg = train_on(full, train, valid, tmp_path / "resumed", device="cpu", resume=True, log=logs.append)
     assert any("resumed fine-tuning at epoch 3" in m for m in logs)
+    # the training time counts every epoch of both runs, pre-training included
+    t = cfg["training"]
+    state = json.loads((tmp_path / "resumed" / "checkpoint" / "state.json").read_text())
+    assert len(state["pretrain_seconds"]) == 2 + 1 and len(t["history"]) == 4
+    assert t["pretraining_timed"] and t["seconds_total"] > t["seconds"]
+    assert t["seconds_total"] == pytest.approx(sum(state["pretrain_seconds"].values())
+                                               + sum(h["seconds"] for h in t["history"]))
     assert not any("pretrain layer" in m for m in logs)  # pre-training was not redone
     a = load_file(tmp_path / "full" / "model.safetensors")
     b = load_file(tmp_path / "resumed" / "model.safetensors")

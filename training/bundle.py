@@ -113,7 +113,9 @@ def model_card(chosen: str, configs: dict, report: dict, corpus: dict, commands:
         t = cfg["training"]
         f = t["config"].get("finetune", {})
         p = t["config"].get("pretrain", {})
-        desc = f"- **{n}** ({cfg['architecture']['kind']}): {t['seconds'] / 60:.1f} min on {t['device']}"
+        total = t.get("seconds_total", t["seconds"])
+        desc = (f"- **{n}** ({cfg['architecture']['kind']}): {total / 60:.1f} min on {t['device']}"
+                + ("" if t.get("pretraining_timed", True) else " (fine-tuning only: its pre-training was not timed)"))
         if cfg["architecture"]["kind"] == "dnn":
             desc += (f"; DBN pre-training GRBM lr {p['grbm_learning_rate']} x {p['grbm_epochs']} epochs, RBMs lr "
                      f"{p['rbm_learning_rate']} x {p['rbm_epochs']} epochs on <= {p.get('max_frames')} frames")

@@ -203,7 +203,9 @@ def pretrain(cfg: dict, train: FrameSet, device, ckpt: Checkpoint, log=None) -> 
             t0 = time.time()
             err = rbm.fit(x, g)[0]
             done[str(i)] = epoch
-            ckpt.save({**state, "pretrain": done},
+            spent = dict(state.get("pretrain_seconds", {}))
+            spent[f"{i}.{epoch}"] = time.time() - t0
+            ckpt.save({**state, "pretrain": done, "pretrain_seconds": spent},
                       {f"rbm{i}": {**rbm.parameters(), **{f"vel.{k}": v for k, v in rbm.velocity.items()}}})
             state = ckpt.state()
             _log(f"pretrain layer {i + 1}/{len(hidden)} ({'GRBM' if i == 0 else 'RBM'}) epoch {epoch + 1}/{rc.epochs}: "
@@ -428,6 +430,13 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
             net.load_rbm_weights(rbms)
         result = finetune(cfg, net, train, valid, out_norm, dev, ckpt, log)
     train_seconds = time.time() - t0  # this run (a resumed run counts from its restart)
+    state = ckpt.state() or {}
+    # all runs of this model: every pre-training and fine-tuning epoch, resumed or not (a
+    # checkpoint from before pre-training epochs were timed counts fine-tuning only)
+    seconds_total = (sum(state.get("pretrain_seconds", {}).values())
+                     + sum(h["seconds"] for h in result.get("history", [])))
+    if cfg["kind"] == "linear" or not result.get("history"):
+        seconds_total = train_seconds
     net = net.cpu()
     valid_cpu = frame_set(valid_utts, in_norm, out_norm, window)
     mlpg_choice = choose_mlpg(net, valid_cpu, out_norm, cfg["kind"])
@@ -442,7 +451,9 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
         "training": {"config": cfg, "device": str(dev), "train_frames": train.n_frames,
                      "train_frames_not_measured": train.n_frames - train.n_measured,
                      "train_utterances": len(train_utts), "validation_utterances": len(valid_utts),
-                     "seconds": train_seconds, **{k: v for k, v in result.items()}},
+                     "seconds": train_seconds, "seconds_total": seconds_total,
+                     "pretraining_timed": cfg["kind"] != "dnn" or bool(state.get("pretrain_seconds")),
+                     **{k: v for k, v in result.items()}},
         "metrics": {"validation": {"mean_rmse_cm": val_rmse,
                                    "rmse_cm": dict(zip(EMA_CHANNELS, map(float, val_per))),
                                    "mean_rmse_cm_mlpg": mlpg_choice["validation_rmse_cm"]["with"]}},
