@@ -63,7 +63,6 @@ from typing import Optional, Sequence
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
 from artic_sim.conventions import COILS
 from artic_sim.errors import DataError, FitError
@@ -92,7 +91,11 @@ DEFAULT_GN_BUDGET = 2
 
 def _solve(a, b):
     """a^-1 b for a small dense square ``a`` (LAPACK dgesv: a fraction of np.linalg.solve's
-    per-call overhead); raises np.linalg.LinAlgError when ``a`` is singular."""
+    per-call overhead); raises np.linalg.LinAlgError when ``a`` is singular. Only the
+    fallbacks call it (the compiled Newton and box QP do their own LU), so scipy is imported
+    here, off a normal run's start-up (~0.25 s)."""
+    from scipy.linalg import lapack as _lapack
+
     _, _, x, info = _lapack.dgesv(a, b)
     if info != 0:
         raise np.linalg.LinAlgError(f"singular matrix (dgesv info {info})")

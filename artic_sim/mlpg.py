@@ -7,7 +7,9 @@ delta-delta window operators. Per dimension this is the banded SPD system
 
     (W^T P W) c = W^T P mu,        P = diag(1 / variance)
 
-solved with ``scipy.linalg.solveh_banded`` (bandwidth 2, O(T) per dimension).
+of bandwidth 2, assembled in band storage and solved by a banded Cholesky factorisation in
+numpy (O(T) per dimension, all D dimensions at once per frame; no scipy, whose import alone
+costs ~0.25 s of a cold ``sim-animate`` run). ``mlpg_dense`` is the O(T^3) reference.
 
 Edges: a window reaching past either end repeats the edge frame (the same convention as
 ``artic_sim.data.windows.with_deltas``), so ``window_matrix(T) @ c`` equals the deltas of c.
@@ -16,40 +18,57 @@ Edges: a window reaching past either end repeats the edge frame (the same conven
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solveh_banded
-from scipy.sparse import csr_matrix, diags
 
 from artic_sim.conventions import ACCEL_WINDOW, DELTA_WINDOW
 from artic_sim.errors import DataError
 
 WINDOWS: tuple[tuple[float, ...], ...] = ((0.0, 1.0, 0.0), DELTA_WINDOW, ACCEL_WINDOW)
+BANDWIDTH = 2  # frames: W^T P W couples frames at most two apart (3-tap windows)
 
 
-def _window_operator(n_frames: int, window: tuple[float, ...]) -> csr_matrix:
-    """(T, T) sparse operator of a 3-tap window centred on each frame, edges repeated."""
+def _taps(n_frames: int, window: tuple[float, ...]) -> list[tuple[np.ndarray, float]]:
+    """Non-zero taps of a 3-tap window centred on each frame: [(columns (T,), weight)],
+    columns clipped to [0, T-1] (edges repeated); clipping is monotone, so tap order is
+    column order."""
     half = len(window) // 2
     t = np.arange(n_frames)
-    taps = [(k, w) for k, w in enumerate(window) if w != 0.0]
+    return [(np.clip(t + k - half, 0, n_frames - 1), w) for k, w in enumerate(window) if w != 0.0]
+
+
+def _window_operator(n_frames: int, window: tuple[float, ...]):
+    """(T, T) scipy.sparse csr operator of one window (scipy imported here: tests and
+    ``window_matrix`` only, never on the ``mlpg`` path)."""
+    from scipy.sparse import csr_matrix
+
+    taps = _taps(n_frames, window)
+    t = np.arange(n_frames)
     rows = np.concatenate([t for _ in taps])
-    cols = np.concatenate([np.clip(t + k - half, 0, n_frames - 1) for k, _ in taps])
+    cols = np.concatenate([c for c, _ in taps])
     vals = np.concatenate([np.full(n_frames, w) for _, w in taps])
     return csr_matrix((vals, (rows, cols)), shape=(n_frames, n_frames))  # duplicates are summed
 
 
-def window_matrix(n_frames: int) -> csr_matrix:
-    """(3T, T) sparse W: rows [static; delta; delta-delta] for one dimension."""
+def window_matrix(n_frames: int):
+    """(3T, T) scipy.sparse csr W: rows [static; delta; delta-delta] for one dimension."""
     from scipy.sparse import vstack
 
     return vstack([_window_operator(n_frames, w) for w in WINDOWS]).tocsr()
 
 
+def _apply_window(static: np.ndarray, window: tuple[float, ...]) -> np.ndarray:
+    """(T, D) -> (T, D): the window applied along time, edges repeated."""
+    out = np.zeros_like(static)
+    for cols, w in _taps(static.shape[0], window):
+        out += w * static[cols]
+    return out
+
+
 def deltas_of(static: np.ndarray) -> np.ndarray:
     """(T, D) statics -> (T, 3D) [static | delta | delta-delta] with the MLPG windows."""
     static = np.asarray(static, dtype=np.float64)
-    W = window_matrix(static.shape[0])
-    T = static.shape[0]
-    stacked = W @ static  # (3T, D)
-    return np.concatenate([stacked[:T], stacked[T : 2 * T], stacked[2 * T :]], axis=1)
+    if static.ndim != 2 or static.shape[0] == 0:
+        raise DataError(f"deltas_of: expected (T, D) statics with T > 0, got shape {static.shape}")
+    return np.concatenate([_apply_window(static, w) for w in WINDOWS], axis=1)
 
 
 def _check(mean: np.ndarray, variance: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -76,23 +95,72 @@ def mlpg(mean: np.ndarray, variance: np.ndarray) -> np.ndarray:
     Returns (T, D) float64 statics in the same unit.
     """
     mean, variance, D = _check(mean, variance)
+    bands, rhs = _normal_equations(mean, 1.0 / variance, D)
+    return _solve_banded_spd(bands, rhs)
+
+
+def _normal_equations(mean: np.ndarray, precision: np.ndarray, D: int):
+    """Band storage of A = W^T P W and b = W^T P mu for all D dimensions at once.
+
+    mean, precision: (T, 3D). Returns (bands (BANDWIDTH + 1, T, D) with
+    bands[k, j] = A[j, j + k] (zero past the end), b (T, D)).
+    """
     T = mean.shape[0]
-    ops = [_window_operator(T, w) for w in WINDOWS]
-    opsT = [op.T.tocsr() for op in ops]
-    grams = None  # bands of op_k^T op_k, for dimensions whose variance is constant in time
-    out = np.empty((T, D))
-    for d in range(D):
-        cols = [k * D + d for k in range(len(ops))]
-        rhs = sum(opsT[k] @ (mean[:, c] / variance[:, c]) for k, c in enumerate(cols))
-        if all(np.all(variance[:, c] == variance[0, c]) for c in cols):
-            if grams is None:
-                grams = [_upper_bands((opT @ op).tocsr(), 2) for op, opT in zip(ops, opsT)]
-            ab = sum(g / variance[0, c] for g, c in zip(grams, cols))
-        else:
-            A = sum(opT @ diags(1.0 / variance[:, c]) @ op for op, opT, c in zip(ops, opsT, cols))
-            ab = _upper_bands(A.tocsr(), 2)
-        out[:, d] = solveh_banded(ab, rhs)
-    return out
+    bands = np.zeros((BANDWIDTH + 1, T, D))
+    rhs = np.zeros((T, D))
+    flat = bands.reshape((BANDWIDTH + 1) * T, D)
+    for k, window in enumerate(WINDOWS):
+        p = precision[:, k * D : (k + 1) * D]
+        pm = p * mean[:, k * D : (k + 1) * D]
+        taps = _taps(T, window)
+        for i, (ci, wi) in enumerate(taps):
+            np.add.at(rhs, ci, wi * pm)
+            for j in range(i, len(taps)):
+                cj, wj = taps[j]
+                offset = cj - ci  # 0..2: A[ci, cj] is in band `offset`
+                weight = wi * wj * p
+                if i != j:  # the ordered pair (j, i) lands on the same diagonal element
+                    weight = weight * np.where(offset == 0, 2.0, 1.0)[:, None]
+                np.add.at(flat, offset * T + ci, weight)
+    return bands, rhs
+
+
+def _solve_banded_spd(bands: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve A x = b for D independent SPD pentadiagonal systems by banded Cholesky A = L L^T.
+
+    bands: (3, T, D) upper bands (bands[k, j] = A[j, j + k]); rhs: (T, D). Returns x (T, D).
+    A Python loop over frames, vectorised over the D dimensions.
+    """
+    _, T, D = bands.shape
+    pad = BANDWIDTH  # rows 0..1 are padding so that frame i reads i-1, i-2 without branches
+    l0 = np.ones((T + pad, D))   # L[i, i]
+    l1 = np.zeros((T + pad, D))  # L[i, i-1]
+    l2 = np.zeros((T + pad, D))  # L[i, i-2]
+    u1 = np.zeros((T + pad, D))  # A[i-1, i] at row i + pad
+    u2 = np.zeros((T + pad, D))  # A[i-2, i] at row i + pad
+    u1[pad + 1 :] = bands[1, : T - 1]
+    u2[pad + 2 :] = bands[2, : max(T - 2, 0)]
+    a0 = bands[0]
+    sqrt = np.sqrt
+    for i in range(T):
+        r = i + pad
+        l2[r] = c2 = u2[r] / l0[r - 2]
+        l1[r] = c1 = (u1[r] - c2 * l1[r - 1]) / l0[r - 1]
+        l0[r] = sqrt(a0[i] - c2 * c2 - c1 * c1)
+    if not np.all(np.isfinite(l0)):
+        raise DataError("mlpg: the normal equations are not positive definite")
+    y = np.zeros((T + pad, D))
+    for i in range(T):
+        r = i + pad
+        y[r] = (rhs[i] - l2[r] * y[r - 2] - l1[r] * y[r - 1]) / l0[r]
+    x = np.zeros((T + 2 * pad, D))  # x[i] at row i; rows T, T+1 padding
+    l1n = np.zeros((T + 2 * pad, D))  # L[i+1, i] at row i
+    l2n = np.zeros((T + 2 * pad, D))  # L[i+2, i] at row i
+    l1n[: T - 1] = l1[pad + 1 : pad + T]
+    l2n[: max(T - 2, 0)] = l2[pad + 2 : pad + T]
+    for i in range(T - 1, -1, -1):
+        x[i] = (y[i + pad] - l1n[i] * x[i + 1] - l2n[i] * x[i + 2]) / l0[i + pad]
+    return x[:T]
 
 
 def mlpg_dense(mean: np.ndarray, variance: np.ndarray) -> np.ndarray:
@@ -107,13 +175,3 @@ def mlpg_dense(mean: np.ndarray, variance: np.ndarray) -> np.ndarray:
         A = W.T @ (p[:, None] * W)
         out[:, d] = np.linalg.solve(A, W.T @ (p * m))
     return out
-
-
-def _upper_bands(A: csr_matrix, bandwidth: int) -> np.ndarray:
-    """Upper-banded storage ab[u + i - j, j] = A[i, j] for solveh_banded."""
-    n = A.shape[0]
-    ab = np.zeros((bandwidth + 1, n))
-    for k in range(bandwidth + 1):
-        diag = A.diagonal(k)
-        ab[bandwidth - k, k:] = diag
-    return ab
