@@ -255,6 +255,16 @@ def _nice_ticks(lo: float, hi: float, n: int = 4) -> np.ndarray:
     return np.arange(np.ceil(lo / step) * step, hi + 1e-9 * step, step)
 
 
+def _tick_labels(ticks: np.ndarray) -> list:
+    """Tick values as strings with the decimals the finest of them needs ("6.5", "7.0",
+    "7.5"), as matplotlib's ScalarFormatter writes them, without its per-draw formatting."""
+    decimals = 0
+    for v in ticks:
+        while decimals < 6 and abs(v - round(v, decimals)) > 1e-9 * max(1.0, abs(v)):
+            decimals += 1
+    return [f"{v:.{decimals}f}".replace("-", "\N{MINUS SIGN}") for v in np.asarray(ticks) + 0.0]
+
+
 def _save_figure(fig, path: Path) -> Path:
     """PNG of a matplotlib Figure (Agg canvas, no pyplot), written atomically."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -287,11 +297,16 @@ class CoilFigure:
         self.t_end_s = (float(self.times_s[-1]) + 1.0 / FRAME_RATE_HZ
                         if len(self.times_s) else 1.0)
         self.fig = fig = Figure(figsize=(11, 11))
-        self.axes = fig.subplots(6, 2, sharex=True, squeeze=False)
+        # 12 independent axes given the same time range and ticks (not sharex: matplotlib
+        # then measures all 12 panels' tick labels to place each axis label, every draw)
+        self.axes = fig.subplots(6, 2, squeeze=False)
         fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.95, hspace=0.15,
                             wspace=0.18)
+        x_ticks = _nice_ticks(0.0, self.t_end_s, 5)
+        x_labels = _tick_labels(x_ticks)
         self.traces: list = []
         for c, ax in enumerate(self.axes.ravel()):
+            ax.set_autoscale_on(False)
             traces = [np.asarray(ema_pred_cm[:, c])]
             ax.plot(self.times_s, ema_pred_cm[:, c], color="k", lw=1.2,
                     label="inverted (target)")
@@ -302,11 +317,13 @@ class CoilFigure:
                 traces.append(np.asarray(reference_cm[:n, c]))
             self.traces.append(traces)
             ax.set_ylabel(f"{EMA_CHANNELS[c]} (cm)", fontsize=8)
-            ax.tick_params(labelsize=7)
-        self.axes[0, 0].set_xlim(0.0, self.t_end_s)
-        self.axes[0, 0].set_xticks(_nice_ticks(0.0, self.t_end_s, 5))
-        for ax in self.axes[-1]:
-            ax.set_xlabel("time (s)")
+            ax.set_xlim(0.0, self.t_end_s)
+            bottom = c >= len(EMA_CHANNELS) - 2
+            ax.set_xticks(x_ticks, labels=x_labels if bottom else [])
+            ax.tick_params(labelsize=7, labelbottom=bottom)
+            ax.yaxis.get_major_ticks(4)  # the y ticks' artists made now, labelled in finish
+            if bottom:
+                ax.set_xlabel("time (s)")
         fig.suptitle("coil trajectories (EMA space)")
 
     def _set_ranges(self, traces_per_axis: list) -> None:
@@ -317,7 +334,8 @@ class CoilFigure:
             lo, hi = (float(allv.min()), float(allv.max())) if len(allv) else (0.0, 1.0)
             pad = 0.05 * (hi - lo) if hi > lo else 0.05
             ax.set_ylim(lo - pad, hi + pad)
-            ax.set_yticks(_nice_ticks(lo - pad, hi + pad, 3))
+            ticks = _nice_ticks(lo - pad, hi + pad, 3)
+            ax.set_yticks(ticks, labels=_tick_labels(ticks))
 
     def finish(self, folder, ema_sim_cm: dict) -> Path:
         """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
@@ -335,16 +353,23 @@ class CoilFigure:
 
 class ActivationsFigure:
     """activations.png in two steps: the layout (axes, muscle names, colour bar) first,
-    the activations (T, M) in [0, 1] as a heat map, muscles x time, in :meth:`finish`."""
+    the activations (T, M) in [0, 1] as a heat map, muscles x time, in :meth:`finish`.
+
+    The constructor also draws everything but the heat map once (at the PNG's dpi) and keeps
+    those pixels, so :meth:`finish` only restores them and draws the image and the frame
+    around it (the spines, which overlap it): the same pixels as a full draw at a fraction of its cost."""
+
+    DPI = 80  # PNG resolution, dots per inch (880 pixels wide)
 
     def __init__(self, times_s: np.ndarray, muscle_names: Sequence[str]):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         times_s = np.asarray(times_s, dtype=np.float64)
         t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
         self.shape = (len(muscle_names), len(times_s))
-        self.fig = fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5))
-        ax = fig.subplots()
+        self.fig = fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5), dpi=self.DPI)
+        self.ax = ax = fig.subplots()
         self.image = ax.imshow(np.zeros(self.shape), aspect="auto", origin="lower",
                                extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
                                vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
@@ -355,6 +380,14 @@ class ActivationsFigure:
         cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
         ax.set_title("muscle activations")
         fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
+        self.canvas = FigureCanvasAgg(fig)
+        self._overlay = [self.image, *ax.spines.values()]  # drawn in finish, in this order
+        for artist in self._overlay:
+            artist.set_visible(False)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(fig.bbox)
+        for artist in self._overlay:
+            artist.set_visible(True)
 
     def finish(self, folder, activations: np.ndarray) -> Path:
         a = np.asarray(activations, dtype=np.float64).T
@@ -362,7 +395,26 @@ class ActivationsFigure:
             raise DataError(f"activations have shape {a.T.shape}, the figure was laid out "
                             f"for {self.shape[::-1]}")
         self.image.set_data(a)
-        return _save_figure(self.fig, Path(folder) / "activations.png")
+        self.canvas.restore_region(self.background)
+        for artist in self._overlay:  # the frame over the image's edge, as in a full draw
+            self.ax.draw_artist(artist)
+        return _save_pixels(np.asarray(self.canvas.buffer_rgba()), self.DPI,
+                            Path(folder) / "activations.png")
+
+
+def _save_pixels(rgba: np.ndarray, dpi: float, path: Path) -> Path:
+    """PNG of an (H, W, 4) uint8 canvas buffer (what savefig writes), written atomically."""
+    from matplotlib.image import imsave
+
+    from artic_sim.video import _tmp_name
+
+    tmp = _tmp_name(path)
+    try:
+        imsave(tmp, rgba, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def plot_activations(folder, times_s: np.ndarray, activations: np.ndarray,
