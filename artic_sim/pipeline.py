@@ -683,38 +683,147 @@ def _plot_result(state: _PlotJobs) -> tuple:
         return ("error", OutputError(f"plotting failed: {exc}"), state.seconds)
 
 
+_HELPER_JOBS = ("activations_begin", "activations")  # drawn by the worker's helper process
+
+
 def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) -> None:
     """The forked plotting process: warm up, run the jobs until None (then send ("ok",
     paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
     ``persistent``: after None, wait for the next run's jobs; "cancel" drops the current
     run's and is acknowledged with ("cancelled", None, 0.0).
-
     ``parent_ends``: the main process's ends of the two pipes, inherited by the fork and
-    closed here (else the jobs pipe would never reach EOF)."""
+    closed here (else the jobs pipe would never reach EOF).
+
+    Once matplotlib is imported the worker forks a helper (:class:`_PlotHelper`) that draws
+    the activations figure while the worker draws the coil figure: the two figures' work
+    then runs on both cores once the main process is done, instead of one after the other."""
     import signal
 
     for conn in parent_ends:
         conn.close()
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     state = _PlotJobs()
     state.warm_up()
+    helper = _PlotHelper.start(closing=(jobs, send))
+    try:
+        _serve_plot_jobs(jobs, send, state, persistent, helper)
+    finally:
+        if helper is not None:
+            helper.stop()
+    send.close()
+
+
+def _serve_plot_jobs(jobs, send, state: "_PlotJobs", persistent: bool,
+                     helper: Optional["_PlotHelper"]) -> None:
+    """The message loop of :func:`_plot_worker` (and, without a helper, of the helper)."""
     while True:
         try:
             message = jobs.recv()
         except (EOFError, OSError):
             return  # cancelled (or the main process is gone)
         if message == "cancel":
+            if helper is not None:
+                helper.cancel()
             state = _PlotJobs()
             send.send(("cancelled", None, 0.0))
         elif message is None:
-            send.send(_plot_result(state))
+            result = _plot_result(state)
+            if helper is not None:
+                result = _merge_plot_results(helper.result(), result)
+            send.send(result)
             if not persistent:
-                break
+                return
             state = _PlotJobs()
+        elif helper is not None and message[0] in _HELPER_JOBS:
+            helper.send(message)
         else:
             state.run(message)
-    send.close()
+
+
+def _merge_plot_results(first: tuple, second: tuple) -> tuple:
+    """One result of two processes' (status, value, seconds): the first error, else both
+    path lists; seconds: the longer of the two (they draw at the same time)."""
+    seconds = max(first[2], second[2])
+    for status, value, _ in (second, first):
+        if status != "ok":
+            return (status, value, seconds)
+    return ("ok", list(first[1]) + list(second[1]), seconds)
+
+
+class _PlotHelper:
+    """A process forked by the plot worker (matplotlib already imported: the fork costs
+    milliseconds) that serves the activations jobs with the same loop, kept until
+    :meth:`stop`. ``start`` returns None where it cannot fork (the worker then draws both)."""
+
+    def __init__(self, pid: int, jobs, results):
+        self.pid, self._jobs, self._results = pid, jobs, results
+        self._alive = True
+
+    @classmethod
+    def start(cls, closing: tuple = ()) -> Optional["_PlotHelper"]:
+        import multiprocessing as mp
+
+        if not hasattr(os, "fork"):
+            return None
+        jobs_recv, jobs_send = mp.Pipe(duplex=False)
+        results_recv, results_send = mp.Pipe(duplex=False)
+        try:
+            pid = os.fork()
+        except OSError:
+            for conn in (jobs_recv, jobs_send, results_recv, results_send):
+                conn.close()
+            return None
+        if pid == 0:  # the helper: never returns into the worker's code
+            code = 0
+            try:
+                for conn in (*closing, jobs_send, results_recv):
+                    conn.close()
+                _serve_plot_jobs(jobs_recv, results_send, _PlotJobs(), True, None)
+            except BaseException:
+                code = 1
+            finally:
+                os._exit(code)
+        jobs_recv.close()
+        results_send.close()
+        return cls(pid, jobs_send, results_recv)
+
+    def send(self, message) -> None:
+        if self._alive:
+            try:
+                self._jobs.send(message)
+            except (BrokenPipeError, OSError):
+                self._alive = False  # result() reports it
+
+    def result(self) -> tuple:
+        """This run's (status, value, seconds) from the helper."""
+        try:
+            self._jobs.send(None)
+            return self._results.recv()
+        except (EOFError, BrokenPipeError, OSError):
+            self._alive = False
+            return ("error", OutputError("the activations plotting process ended without a "
+                                         "result", "activations.png"), 0.0)
+
+    def cancel(self) -> None:
+        """Drop the helper's jobs of this run (after the one it is on); it stays."""
+        try:
+            self._jobs.send("cancel")
+            while self._results.recv()[0] != "cancelled":
+                pass
+        except (EOFError, BrokenPipeError, OSError):
+            self._alive = False
+
+    def stop(self) -> None:
+        """EOF to the helper; wait for it to finish the job it is on and exit."""
+        for conn in (self._jobs, self._results):
+            try:
+                conn.close()
+            except OSError:
+                pass
+        try:
+            os.waitpid(self.pid, 0)
+        except ChildProcessError:
+            pass
 
 
 # --------------------------------------------------------------------------- the run

@@ -346,3 +346,82 @@ def test_kept_plot_worker_serves_several_runs(model_dir, inputs, tmp_path):
                            str(model_dir), str(out)], capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "PIDS 1 ['run0', 'run1', 'run3']" in proc.stdout
+
+
+def _plot_inputs(n_frames=120, n_muscles=5):
+    rng = np.random.default_rng(7)
+    times = np.arange(n_frames) / FRAME_RATE_HZ
+    ema = np.cumsum(rng.normal(0, 0.05, (n_frames, 12)), axis=0) + 3.0
+    acts = rng.uniform(0, 1, (n_frames, n_muscles))
+    return times, ema, acts, [f"muscle_{k}" for k in range(n_muscles)]
+
+
+def test_tick_labels_as_matplotlib_writes_them():
+    from matplotlib.ticker import ScalarFormatter
+
+    for ticks in ([6.5, 7.0, 7.5], [-2.0, -1.0, 0.0, 1.0], [0.0, 0.25, 0.5], [2.0, 4.0],
+                  [-0.5, 0.0, 0.5, 1.0], [0.0, 0.5, 1.0, 1.5, 2.0]):
+        fmt = ScalarFormatter()
+        fmt.create_dummy_axis()
+        assert pipeline._tick_labels(np.array(ticks)) == fmt.format_ticks(ticks), ticks
+
+
+def test_activations_figure_finish_matches_a_full_draw(tmp_path):
+    """finish() restores the pre-drawn layout and draws only the heat map and its frame:
+    the PNG equals matplotlib's full draw of the same figure except where the tick marks
+    meet the frame (a few pixels, <= 16/255 per channel)."""
+    from PIL import Image
+
+    times, _, acts, names = _plot_inputs()
+    fig = pipeline.ActivationsFigure(times, names)
+    path = fig.finish(tmp_path, acts)
+    fig.fig.savefig(tmp_path / "full.png", dpi=fig.DPI)
+    fast = np.asarray(Image.open(path).convert("RGB"), dtype=int)
+    full = np.asarray(Image.open(tmp_path / "full.png").convert("RGB"), dtype=int)
+    assert fast.shape == full.shape
+    diff = np.abs(fast - full).max(axis=-1)
+    assert np.count_nonzero(diff) <= 2 * len(names) + 10 and diff.max() <= 16
+    assert fast.std() > 20  # not blank: the heat map is there
+
+
+def test_plot_worker_draws_the_figures_in_two_processes(tmp_path, monkeypatch):
+    """The forked worker hands the activations figure to its helper process: both PNGs
+    are written, by two different processes other than this one, and an error in the
+    helper fails join() with its message."""
+    import os
+
+    real_coils, real_acts = pipeline.CoilFigure.finish, pipeline.ActivationsFigure.finish
+
+    def coils(self, folder, *a, **k):
+        (folder / "coils.pid").write_text(str(os.getpid()))
+        return real_coils(self, folder, *a, **k)
+
+    def acts(self, folder, *a, **k):
+        (folder / "acts.pid").write_text(str(os.getpid()))
+        return real_acts(self, folder, *a, **k)
+
+    monkeypatch.setattr(pipeline.CoilFigure, "finish", coils)
+    monkeypatch.setattr(pipeline.ActivationsFigure, "finish", acts)
+    times, ema, activations, names = _plot_inputs()
+    plots = pipeline.BackgroundPlots(tmp_path)
+    plots.coils_begin(times, ema)
+    plots.activations_begin(times, names)
+    plots.activations(times, activations, names)
+    plots.coils_finish({"physics": ema + 0.1})
+    paths = plots.join()
+    assert [p.name for p in paths] == ["activations.png", "coil_trajectories.png"]
+    pids = {int((tmp_path / n).read_text()) for n in ("coils.pid", "acts.pid")}
+    assert len(pids) == 2 and os.getpid() not in pids
+
+    def broken(self, folder, *a, **k):
+        raise SimulationError("heat map broke (test)")
+
+    monkeypatch.setattr(pipeline.ActivationsFigure, "finish", broken)
+    plots = pipeline.BackgroundPlots(tmp_path / "b")
+    (tmp_path / "b").mkdir()
+    plots.coils_begin(times, ema)
+    plots.activations_begin(times, names)
+    plots.activations(times, activations, names)
+    plots.coils_finish({"physics": ema})
+    with pytest.raises(SimulationError, match="heat map broke"):
+        plots.join()
