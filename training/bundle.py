@@ -118,11 +118,13 @@ def model_card(chosen: str, configs: dict, report: dict, corpus: dict, commands:
                 + ("" if t.get("pretraining_timed", True) else " (fine-tuning only: its pre-training was not timed)"))
         if cfg["architecture"]["kind"] == "dnn":
             desc += (f"; DBN pre-training GRBM lr {p['grbm_learning_rate']} x {p['grbm_epochs']} epochs, RBMs lr "
-                     f"{p['rbm_learning_rate']} x {p['rbm_epochs']} epochs on <= {p.get('max_frames')} frames")
+                     f"{p['rbm_learning_rate']} x {p['rbm_epochs']} epochs on "
+                     + (f"<= {p['max_frames']} random training frames" if p.get("max_frames") else "all training frames"))
         if cfg["architecture"]["kind"] != "linear":
             desc += (f"; fine-tuning {f.get('optimizer')} lr {f.get('learning_rate')} (x{f.get('lr_decay')}/epoch), "
                      f"batch {f.get('batch_size')}, best epoch {t.get('best_epoch')} of {len(t.get('history', []))} run "
-                     f"(limit {f.get('epochs')} epochs / {f.get('max_seconds')} s, patience {f.get('patience')}), "
+                     f"(limit {f.get('epochs')} epochs" + (f" / {f['max_seconds']} s" if f.get("max_seconds") else "")
+                     + f", patience {f.get('patience')}), "
                      f"frame stride {t['config'].get('frame_stride', 1)}")
         desc += f"; {t['train_frames']} training frames; seed {cfg['seed']}."
         lines.append(desc)
