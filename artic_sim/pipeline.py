@@ -265,38 +265,27 @@ def _tick_labels(ticks: np.ndarray) -> list:
     return [f"{v:.{decimals}f}".replace("-", "\N{MINUS SIGN}") for v in np.asarray(ticks) + 0.0]
 
 
-def _save_figure(fig, path: Path) -> Path:
-    """PNG of a matplotlib Figure (Agg canvas, no pyplot), written atomically."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    from artic_sim.video import _tmp_name
-
-    FigureCanvasAgg(fig)
-    tmp = _tmp_name(path)
-    try:
-        fig.savefig(tmp, dpi=80, format="png", pil_kwargs={"compress_level": 1})
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
 class CoilFigure:
     """coil_trajectories.png in two steps, so most of the drawing work is done while the
     fit runs: the constructor lays out the 12 panels (one per EMA channel) with the
-    inverted targets and the measured EMA; :meth:`finish` adds the simulated traces, sets
-    the axis ranges and writes the PNG.
+    inverted targets and the measured EMA and draws what does not depend on the y ranges
+    (title, time axes, panel backgrounds) once, at the PNG's dpi; :meth:`finish` adds the
+    simulated traces, sets the y ranges, restores those pixels and draws over them only
+    the traces, the panel frames, the y axes and the legend (the order of a full draw).
 
     times_s (T,), ema_pred_cm (T, 12), reference_cm (T', 12) or None."""
 
+    DPI = 80  # PNG resolution, dots per inch (880 x 880 pixels)
+
     def __init__(self, times_s: np.ndarray, ema_pred_cm: np.ndarray,
                  reference_cm: Optional[np.ndarray] = None):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         self.times_s = np.asarray(times_s, dtype=np.float64)
         self.t_end_s = (float(self.times_s[-1]) + 1.0 / FRAME_RATE_HZ
                         if len(self.times_s) else 1.0)
-        self.fig = fig = Figure(figsize=(11, 11))
+        self.fig = fig = Figure(figsize=(11, 11), dpi=self.DPI)
         # 12 independent axes given the same time range and ticks (not sharex: matplotlib
         # then measures all 12 panels' tick labels to place each axis label, every draw)
         self.axes = fig.subplots(6, 2, squeeze=False)
@@ -325,6 +314,15 @@ class CoilFigure:
             if bottom:
                 ax.set_xlabel("time (s)")
         fig.suptitle("coil trajectories (EMA space)")
+        self.canvas = FigureCanvasAgg(fig)
+        late = [a for ax in self.axes.ravel()
+                for a in (*ax.lines, *ax.spines.values(), ax.yaxis)]
+        for artist in late:
+            artist.set_visible(False)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(fig.bbox)
+        for artist in late:
+            artist.set_visible(True)
 
     def _set_ranges(self, traces_per_axis: list) -> None:
         """y range of each panel: its traces' range padded by 5 %, with round ticks."""
@@ -347,8 +345,14 @@ class CoilFigure:
                 traces.append(np.asarray(ema[:, c]))
             all_traces.append(traces)
         self._set_ranges(all_traces)
-        self.axes[0, 0].legend(fontsize=7, loc="best")
-        return _save_figure(self.fig, Path(folder) / "coil_trajectories.png")
+        legend = self.axes[0, 0].legend(fontsize=7, loc="best")
+        self.canvas.restore_region(self.background)
+        for ax in self.axes.ravel():  # the order of Axes.draw: lines, spines, axes
+            for artist in (*ax.lines, *ax.spines.values(), ax.yaxis):
+                ax.draw_artist(artist)
+        self.axes[0, 0].draw_artist(legend)
+        return _save_pixels(np.asarray(self.canvas.buffer_rgba()), self.DPI,
+                            Path(folder) / "coil_trajectories.png")
 
 
 class ActivationsFigure:
@@ -403,14 +407,17 @@ class ActivationsFigure:
 
 
 def _save_pixels(rgba: np.ndarray, dpi: float, path: Path) -> Path:
-    """PNG of an (H, W, 4) uint8 canvas buffer (what savefig writes), written atomically."""
-    from matplotlib.image import imsave
+    """PNG of an (H, W, 4) uint8 canvas buffer, written atomically. The figures are
+    opaque, so it is stored as RGB (a third faster to encode than savefig's RGBA)."""
+    from PIL import Image
 
     from artic_sim.video import _tmp_name
 
     tmp = _tmp_name(path)
     try:
-        imsave(tmp, rgba, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
+        rgb = rgba[..., :3] if np.all(rgba[..., 3] == 255) else rgba
+        Image.fromarray(np.ascontiguousarray(rgb)).save(tmp, format="png", compress_level=1,
+                                                        dpi=(dpi, dpi))
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

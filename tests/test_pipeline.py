@@ -384,6 +384,24 @@ def test_activations_figure_finish_matches_a_full_draw(tmp_path):
     assert fast.std() > 20  # not blank: the heat map is there
 
 
+def test_coil_figure_finish_matches_a_full_draw(tmp_path):
+    """The coil figure's pre-drawn time axes plus the late traces, frames and y axes equal
+    matplotlib's full draw of the same figure but where tick marks meet the panel frames
+    (< 100 pixels, <= 8/255 per channel)."""
+    from PIL import Image
+
+    times, ema, _, _ = _plot_inputs()
+    fig = pipeline.CoilFigure(times, ema, reference_cm=ema[:100] - 0.05)
+    path = fig.finish(tmp_path, {"physics": ema + 0.3, "analytic": ema - 0.2})
+    fig.fig.savefig(tmp_path / "full.png", dpi=fig.DPI)
+    fast = np.asarray(Image.open(path).convert("RGB"), dtype=int)
+    full = np.asarray(Image.open(tmp_path / "full.png").convert("RGB"), dtype=int)
+    assert fast.shape == full.shape == (880, 880, 3)
+    diff = np.abs(fast - full).max(axis=-1)
+    assert np.count_nonzero(diff) <= 100 and diff.max() <= 8
+    assert (fast[..., 0] > fast[..., 2] + 80).sum() > 500  # the red physics traces are drawn
+
+
 def test_plot_worker_draws_the_figures_in_two_processes(tmp_path, monkeypatch):
     """The forked worker hands the activations figure to its helper process: both PNGs
     are written, by two different processes other than this one, and an error in the
