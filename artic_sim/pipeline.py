@@ -526,6 +526,7 @@ class BackgroundPlots:
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             jobs_recv, self._jobs = ctx.Pipe(duplex=False)
+            _widen_pipe(self._jobs)
             self._result, result_send = ctx.Pipe(duplex=False)
             self.persistent = bool(persistent)
             self._proc = ctx.Process(target=_plot_worker,
@@ -690,6 +691,22 @@ def _plot_result(state: _PlotJobs) -> tuple:
         return ("error", OutputError(f"plotting failed: {exc}"), state.seconds)
 
 
+PLOT_PIPE_BYTES = 1 << 20  # bytes: room for a run's plot jobs (~0.1 MB for 2 s of speech)
+
+
+def _widen_pipe(conn, size_bytes: int = PLOT_PIPE_BYTES) -> None:
+    """Grow the kernel buffer of a multiprocessing pipe (Linux F_SETPIPE_SZ; default 64 KiB)
+    so that sending the plot jobs never blocks the main process while the worker is still
+    importing matplotlib or drawing (2 s of speech: ~23 KB + 55 KB + 42 KB of arrays).
+    Elsewhere, or above the system's limit, the pipe stays as it is."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(conn.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), size_bytes)
+    except (ImportError, OSError, ValueError):
+        pass
+
+
 _HELPER_JOBS = ("activations_begin", "activations")  # drawn by the worker's helper process
 
 
@@ -773,6 +790,7 @@ class _PlotHelper:
         if not hasattr(os, "fork"):
             return None
         jobs_recv, jobs_send = mp.Pipe(duplex=False)
+        _widen_pipe(jobs_send)
         results_recv, results_send = mp.Pipe(duplex=False)
         try:
             pid = os.fork()

@@ -443,3 +443,27 @@ def test_plot_worker_draws_the_figures_in_two_processes(tmp_path, monkeypatch):
     plots.coils_finish({"physics": ema})
     with pytest.raises(SimulationError, match="heat map broke"):
         plots.join()
+
+
+def test_sending_plot_jobs_does_not_wait_for_the_worker(tmp_path, monkeypatch):
+    """The jobs pipe holds a run's plot data: queueing ~0.3 MB of jobs returns at once
+    while the worker is still busy (here: held up in its warm-up), not when it reads."""
+    import time
+
+    real_warm = pipeline._PlotJobs.warm_up
+
+    def slow_warm(self):
+        time.sleep(1.5)
+        real_warm(self)
+
+    monkeypatch.setattr(pipeline._PlotJobs, "warm_up", slow_warm)
+    times, ema, activations, names = _plot_inputs(n_frames=2000)
+    plots = pipeline.BackgroundPlots(tmp_path)
+    t0 = time.perf_counter()
+    plots.coils_begin(times, ema)
+    plots.activations_begin(times, names)
+    plots.activations(times, activations, names)
+    plots.coils_finish({"physics": ema})
+    sent_s = time.perf_counter() - t0
+    assert {p.name for p in plots.join()} == {"activations.png", "coil_trajectories.png"}
+    assert sent_s < 0.5, sent_s
