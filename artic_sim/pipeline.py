@@ -739,10 +739,21 @@ def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) 
 
 def _serve_plot_jobs(jobs, send, state: "_PlotJobs", persistent: bool,
                      helper: Optional["_PlotHelper"]) -> None:
-    """The message loop of :func:`_plot_worker` (and, without a helper, of the helper)."""
+    """The message loop of :func:`_plot_worker` (and, without a helper, of the helper).
+    With a helper, every message already in the pipe is read before a local job runs, so
+    the helper's jobs reach it at once instead of after the coil figure's work."""
+    pending: list = []
     while True:
         try:
-            message = jobs.recv()
+            # read on until a control message (None, "cancel"): after None comes EOF
+            while helper is not None and (not pending or (
+                    pending[-1] is not None and pending[-1] != "cancel" and jobs.poll())):
+                message = jobs.recv()
+                if message is not None and message != "cancel" and message[0] in _HELPER_JOBS:
+                    helper.send(message)
+                else:
+                    pending.append(message)
+            message = pending.pop(0) if pending else jobs.recv()
         except (EOFError, OSError):
             return  # cancelled (or the main process is gone)
         if message == "cancel":
@@ -758,8 +769,6 @@ def _serve_plot_jobs(jobs, send, state: "_PlotJobs", persistent: bool,
             if not persistent:
                 return
             state = _PlotJobs()
-        elif helper is not None and message[0] in _HELPER_JOBS:
-            helper.send(message)
         else:
             state.run(message)
 
