@@ -513,11 +513,14 @@ class BackgroundPlots:
     with :func:`save_plots`' arguments queues both plots at once. ``join()`` waits for the
     worker and re-raises its exception (an OutputError if it died without one);
     ``cancel()`` stops it without drawing more (on a failed run). ``seconds`` is the wall
-    time the worker spent (it overlaps the other stages, so it is not a stage of its own)."""
+    time the worker spent (it overlaps the other stages, so it is not a stage of its own).
+    ``helper``: the worker forks a helper that draws the activations figure beside it
+    (see :func:`_plot_worker`); False where the cores are busy anyway (video runs)."""
 
     _shared: Optional["BackgroundPlots"] = None  # the kept worker (see shared())
 
-    def __init__(self, folder=None, *args, persistent: bool = False, **kwargs):
+    def __init__(self, folder=None, *args, persistent: bool = False, helper: bool = True,
+                 **kwargs):
         import multiprocessing as mp
 
         self._new_run(folder)
@@ -531,7 +534,8 @@ class BackgroundPlots:
             self.persistent = bool(persistent)
             self._proc = ctx.Process(target=_plot_worker,
                                      args=(jobs_recv, result_send,
-                                           (self._jobs, self._result), self.persistent),
+                                           (self._jobs, self._result), self.persistent,
+                                           helper),
                                      name="artic-plots", daemon=True)
             self._proc.start()
             jobs_recv.close()
@@ -710,7 +714,8 @@ def _widen_pipe(conn, size_bytes: int = PLOT_PIPE_BYTES) -> None:
 _HELPER_JOBS = ("activations_begin", "activations")  # drawn by the worker's helper process
 
 
-def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) -> None:
+def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False,
+                 helper: bool = True) -> None:
     """The forked plotting process: warm up, run the jobs until None (then send ("ok",
     paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
     ``persistent``: after None, wait for the next run's jobs; "cancel" drops the current
@@ -720,7 +725,8 @@ def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) 
 
     Once matplotlib is imported the worker forks a helper (:class:`_PlotHelper`) that draws
     the activations figure while the worker draws the coil figure: the two figures' work
-    then runs on both cores once the main process is done, instead of one after the other."""
+    then runs on both cores once the main process is done, instead of one after the other
+    (``helper=False``: the worker draws both)."""
     import signal
 
     for conn in parent_ends:
@@ -728,7 +734,7 @@ def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False) 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
     state = _PlotJobs()
     state.warm_up()
-    helper = _PlotHelper.start(closing=(jobs, send))
+    helper = _PlotHelper.start(closing=(jobs, send)) if helper else None
     try:
         _serve_plot_jobs(jobs, send, state, persistent, helper)
     finally:
@@ -969,7 +975,10 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     opt = options or AnimateOptions()
     plots = None
     if opt.plots:
-        plots = BackgroundPlots.shared() if opt.keep_plot_worker else BackgroundPlots(None)
+        # the helper process only where cores fall idle at the end: a video run's rendering
+        # (llvmpipe threads, ffmpeg) already fills them and loses more to a third process
+        plots = (BackgroundPlots.shared() if opt.keep_plot_worker
+                 else BackgroundPlots(None, helper=not (opt.video or opt.png_frames)))
     try:
         return _animate(in_path, out_dir, opt, plots)
     except BaseException:
