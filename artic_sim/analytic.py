@@ -65,12 +65,9 @@ def _coil_xy(ema: np.ndarray, coil: int) -> np.ndarray:
 
 
 def _check_ema(ema_cm: np.ndarray, what: str = "EMA") -> np.ndarray:
-    e = np.asarray(ema_cm, dtype=np.float64)
-    if e.ndim != 2 or e.shape[1] != N_EMA or e.shape[0] == 0:
-        raise DataError(f"{what} must have shape (T > 0, {N_EMA}), got {e.shape}")
-    if not np.all(np.isfinite(e)):
-        raise DataError(f"{what} contains NaN/inf")
-    return e
+    from artic_sim.data.ema import check_ema_cm
+
+    return check_ema_cm(ema_cm, what=what)
 
 
 def lip_protrusion_oos(ema_cm: np.ndarray, rest_cm: np.ndarray, geometry: AnalyticGeometry) -> np.ndarray:

@@ -201,15 +201,9 @@ class Calibration:
 
 
 def _check_ema(ema_cm: np.ndarray, path=None) -> np.ndarray:
-    e = np.asarray(ema_cm, dtype=np.float64)
-    where = path if path is not None else "EMA"
-    if e.ndim != 2 or e.shape[1] != N_EMA:
-        raise DataError(f"EMA must have shape (T, {N_EMA}), got {e.shape}", where)
-    if e.shape[0] == 0:
-        raise DataError("EMA is empty (T = 0)", where)
-    if not np.all(np.isfinite(e)):
-        raise DataError("EMA contains NaN/inf", where)
-    return e
+    from artic_sim.data.ema import check_ema_cm
+
+    return check_ema_cm(ema_cm, path)
 
 
 def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_frames: int = 4000) -> np.ndarray:

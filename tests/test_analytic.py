@@ -90,7 +90,7 @@ def test_explicit_rest_frame_and_model_geometry(model):
 
 
 def test_bad_input():
-    with pytest.raises(DataError, match=r"shape \(T > 0, 12\)"):
+    with pytest.raises(DataError, match=r"shape \(T, 12\) cm with T > 0"):
         analytic_controls(np.zeros((5, 11)), GEOM)
     with pytest.raises(DataError, match="NaN"):
         analytic_controls(np.full((2, 12), np.nan), GEOM)

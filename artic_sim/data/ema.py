@@ -29,13 +29,22 @@ def read_ema_cm(path) -> np.ndarray:
             ema = np.load(path, allow_pickle=False)
         except (ValueError, OSError, EOFError) as exc:
             raise DataError(f"not a readable .npy file ({exc})", path) from None
-    ema = np.asarray(ema)
-    if ema.ndim != 2 or ema.shape[1] != N_EMA or ema.shape[0] == 0:
-        raise DataError(f"EMA must have shape (T, {N_EMA}) cm with T > 0, got {ema.shape}", path)
+    return check_ema_cm(ema, path)
+
+
+def check_ema_cm(ema_cm, source=None, what: str = "EMA") -> np.ndarray:
+    """An in-memory EMA clip checked and as float64 (T, 12) cm: the one check behind every
+    entry point (the file reader above, calibration, the analytic controls). DataError
+    names ``source`` (a path or a label) and the first bad frame."""
+    ema = np.asarray(ema_cm)
+    if ema.ndim != 2 or ema.shape[1] != N_EMA:
+        raise DataError(f"{what} must have shape (T, {N_EMA}) cm with T > 0, got {ema.shape}", source)
+    if ema.shape[0] == 0:
+        raise DataError(f"{what} is empty (T = 0 frames)", source)
     if not np.issubdtype(ema.dtype, np.number):
-        raise DataError(f"EMA is not numeric (dtype {ema.dtype})", path)
+        raise DataError(f"{what} is not numeric (dtype {ema.dtype})", source)
     ema = ema.astype(np.float64)
     if not np.all(np.isfinite(ema)):
         bad = int(np.argwhere(~np.isfinite(ema))[0][0])
-        raise DataError(f"EMA contains NaN or inf (first at frame {bad})", path)
+        raise DataError(f"{what} contains NaN or inf (first at frame {bad})", source)
     return ema
