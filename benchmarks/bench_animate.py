@@ -14,7 +14,7 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
                         or a server sees, per stage; with the plot worker kept between runs
                         (keep_plot_worker, what a server sets) and, for no video, without
     imports             a fresh interpreter importing what a run's main process needs
-                        (mujoco, scipy, casadi ...; pyrender etc. for video), what the plot
+                        (mujoco, casadi ...; pyrender etc. for video), what the plot
                         worker imports (matplotlib), and torch (which inference no longer
                         imports): the fixed start-up cost in the cold runs
 
@@ -110,9 +110,10 @@ def render_baseline(run_dir: Path, size=(640, 480), n_frames: int = 30) -> tuple
 # what the main process of a run imports (the plots' matplotlib is imported by the forked
 # plot worker, in parallel with the fit); torch is no longer among them (numpy inference)
 IMPORTS = {
-    "no video": ("artic_sim.cli", "artic_sim.pipeline", "artic_sim.render", "mujoco",
-                 "safetensors.numpy", "scipy.linalg", "scipy.sparse", "casadi", "artic_sim.fit",
-                 "tqdm"),
+    # as listed by sys.modules after a --no-video --quiet run (2026-12-14): no scipy, no tqdm
+    "no video": ("artic_sim.cli", "artic_sim.pipeline", "artic_sim.render", "artic_sim.fit",
+                 "artic_sim.simulate", "artic_sim.features", "mujoco", "safetensors.numpy", "casadi",
+                 "OpenGL"),
     "video (adds)": ("pyrender", "imageio_ffmpeg", "PIL.Image"),
     "plot worker": ("matplotlib.figure", "matplotlib.backends.backend_agg"),
     "torch (inference before numpy_networks)": ("torch",),
