@@ -13,6 +13,8 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
                         (imports done, caches warm): the per-utterance work a long input
                         or a server sees, per stage; with the plot worker kept between runs
                         (keep_plot_worker, what a server sets) and, for no video, without
+    long input          the input repeated --long-copies times (default 15: 30.5 s), cold, with
+                        and without video: where the fixed start-up costs stop dominating
     imports             a fresh interpreter importing what a run's main process needs
                         (mujoco, casadi ...; pyrender etc. for video), what the plot
                         worker imports (matplotlib), and torch (which inference no longer
@@ -162,6 +164,9 @@ def main() -> int:
     ap.add_argument("--model", help="inversion model folder (default: bundled)")
     ap.add_argument("--input", help="features .npy (default: the bundled example)")
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--long-copies", type=int, default=15,
+                    help="also time cold runs on the input repeated this many times back to back "
+                         "(a long utterance: the fixed start-up costs amortised); 0 skips them")
     args = ap.parse_args()
     ex = examples_dir()
     if args.input:
@@ -206,6 +211,18 @@ def main() -> int:
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
             for job, sec in rep.get("background_s", {}).items():
                 print(f"    ({job} drawn in parallel (forked process): {sec:.2f} s busy)")
+        if args.long_copies > 1:
+            long_in = work / "long_features.npy"
+            np.save(long_in, np.concatenate([np.load(args_in[0])] * args.long_copies))
+            long_s = speech_s * args.long_copies
+            print(f"\nlong input: the features {args.long_copies} times back to back ({long_s:.1f} s of "
+                  f"speech, no audio), cold process; the targets are stated for the example above")
+            for name in ("no video", "video 640x480"):
+                rep = run_once([str(long_in)], RUNS[name], args.model, work)
+                wall_rtf = long_s / rep["wall_clock_s"]
+                print(f"    {name:<16}{wall_rtf:6.2f} x real time (wall clock {rep['wall_clock_s']:.2f} s; "
+                      f"CPU time {rep['cpu_s']:.2f} s); "
+                      + ", ".join(f"{k} {v:.2f} s" for k, v in rep["stage_s"].items() if v >= 0.05))
         ours, stock = render_baseline(Path(best["no video"]["out"]))
         print(f"\nrendering 640x480 (two 320x480 views, 4x MSAA), CPU time per frame: "
               f"{ours * 1e3:.1f} ms vs stock pyrender shading {stock * 1e3:.1f} ms: "
