@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from artic_sim.conventions import COILS, N_EMA
+from artic_sim.conventions import COILS
+from artic_sim.data.ema import check_ema_cm
 from artic_sim.errors import DataError
 
 K_X = 0.2  # Eq. 4 scale coefficient (paper)
@@ -62,12 +63,6 @@ class AnalyticGeometry:
 
 def _coil_xy(ema: np.ndarray, coil: int) -> np.ndarray:
     return ema[..., 2 * coil : 2 * coil + 2]
-
-
-def _check_ema(ema_cm: np.ndarray, what: str = "EMA") -> np.ndarray:
-    from artic_sim.data.ema import check_ema_cm
-
-    return check_ema_cm(ema_cm, what=what)
 
 
 def lip_protrusion_oos(ema_cm: np.ndarray, rest_cm: np.ndarray, geometry: AnalyticGeometry) -> np.ndarray:
@@ -110,8 +105,8 @@ def analytic_controls(ema_cm: np.ndarray, geometry, rest_ema_cm: np.ndarray | No
             ``lip_length_m``, ``blade_tip_distance_m`` (e.g. an ArticulatorModel).
         rest_ema_cm: (12,) rest frame, cm (default: the first frame).
     """
-    e = _check_ema(ema_cm)
-    rest = e[0] if rest_ema_cm is None else _check_ema(np.reshape(rest_ema_cm, (1, -1)), "rest EMA frame")[0]
+    e = check_ema_cm(ema_cm)
+    rest = e[0] if rest_ema_cm is None else check_ema_cm(np.reshape(rest_ema_cm, (1, -1)), what="rest EMA frame")[0]
     if not isinstance(geometry, AnalyticGeometry):
         geometry = AnalyticGeometry.from_model(geometry)
     return np.stack(

@@ -54,6 +54,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from artic_sim.conventions import COILS, N_EMA
+from artic_sim.data.ema import check_ema_cm
 from artic_sim.errors import DataError
 from artic_sim.io.atomic import write_json
 
@@ -128,7 +129,7 @@ class Calibration:
     # ----------------------------------------------------------------- mapping
     def ema_to_model_m(self, ema_cm: np.ndarray) -> np.ndarray:
         """EMA (T, 12) cm -> model coil positions (T, 6, 3) m (y = 0)."""
-        e = _check_ema(ema_cm)
+        e = check_ema_cm(ema_cm)
         xy = e.reshape(-1, len(COILS), 2)
         xz = self._scales() * (xy @ _rotation(self.rotation_rad).T) + self.translation_m + self._offsets()
         out = np.zeros((e.shape[0], len(COILS), 3))
@@ -200,12 +201,6 @@ class Calibration:
         return cls.from_dict(d, p)
 
 
-def _check_ema(ema_cm: np.ndarray, path=None) -> np.ndarray:
-    from artic_sim.data.ema import check_ema_cm
-
-    return check_ema_cm(ema_cm, path)
-
-
 def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_frames: int = 4000) -> np.ndarray:
     """The rest posture (12,) cm: the mode (densest cluster) of the frames.
 
@@ -215,7 +210,7 @@ def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_
     posture is the mean of its n nearest frames.  Long inputs are thinned to
     ``max_frames`` evenly spaced frames first (distances are O(T^2)).
     """
-    e = _check_ema(ema_cm)
+    e = check_ema_cm(ema_cm)
     if not 0 < rest_fraction <= 1:
         raise DataError(f"rest fraction must be in (0, 1], got {rest_fraction}")
     if e.shape[0] > max_frames:
@@ -282,7 +277,7 @@ def estimate_calibration(
         group_scales: a scale per articulator group (module docstring, 4); only with
             ``per_coil_offsets``.
     """
-    e = _check_ema(ema_cm)
+    e = check_ema_cm(ema_cm)
     rest = rest_frame_cm(e, rest_fraction)
     src = rest.reshape(len(COILS), 2)
     dst = np.asarray(model.rest_coil_positions_m, dtype=np.float64)[:, [0, 2]]

@@ -185,7 +185,7 @@ def bundle(candidates: list[Path], ann: Path, linear: Path, corpus_dir: Path, ou
         if name in models:
             raise ModelError(f"two models of kind {name}", p)
         models[name], configs[name], paths[name] = m, m.config, Path(p)
-    cands = [load_model(p).kind for p in candidates]
+    cands = list(models)[: len(candidates)]  # the candidates' kinds, in the order given
     chosen = min(cands, key=lambda k: validation_rmse(configs[k]))
     corpus = open_training_corpus(corpus_dir, partial)
     test = load_split(corpus, "test")
