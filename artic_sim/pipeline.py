@@ -193,42 +193,42 @@ def render_stage(articulator, qpos_rows: dict, out_path, *, fps: float = VIDEO_F
             else 1); None = 2 on 2+ CPUs (``artic_sim.render.VideoFrames``).
     Returns the number of video frames.
     """
-    from artic_sim.meshes import mj_model_of
-    from artic_sim.render import VideoFrames, resample_qpos
-    from artic_sim.video import VideoWriter, n_video_frames, resample_frames, write_png
+    spec = video_spec(list(qpos_rows), out_path, size=size, fps=fps, audio_path=audio_path,
+                      png_dir=png_dir, views=views, msaa_samples=msaa_samples,
+                      processes=processes)
+    from artic_sim.video_job import VideoJob
 
-    labels = list(qpos_rows)
-    n = len(next(iter(qpos_rows.values())))
+    return render_video(VideoJob(articulator, spec, fork=False), articulator, qpos_rows,
+                        targets_m, bar)
+
+
+def video_spec(labels: Sequence[str], out_path, *, size, fps, audio_path, png_dir, views,
+               msaa_samples, processes):
+    """The ``artic_sim.video_job.VideoSpec`` of a run: ``size`` (w, h) of the whole frame
+    (None: 480 x 480 per panel) split into one panel per view and label."""
+    from artic_sim.video_job import VideoSpec
+
     pw, ph = panel_layout(size, len(labels), len(views))
-    n_video = n_video_frames(n, FRAME_RATE_HZ, fps)
-    if bar is not None:
-        bar.reset(total=n_video)
+    return VideoSpec(None if out_path is None else Path(out_path), tuple(labels), pw, ph,
+                     float(fps), None if audio_path is None else Path(audio_path),
+                     None if png_dir is None else Path(png_dir), tuple(views),
+                     int(msaa_samples), processes)
+
+
+def render_video(job, articulator, qpos_rows: dict, targets_m: Optional[np.ndarray],
+                 bar=None) -> int:
+    """The trajectories {label: qpos (T, nq) at 200 Hz} and targets (T, 6, 3) m (or None)
+    resampled to the job's frame rate and rendered by ``job`` (a ``VideoJob``); returns the
+    number of video frames."""
+    from artic_sim.meshes import mj_model_of
+    from artic_sim.render import resample_qpos
+    from artic_sim.video import resample_frames
+
     mj_model = mj_model_of(articulator)
+    fps = job.spec.fps
     rows = {k: resample_qpos(mj_model, q, FRAME_RATE_HZ, fps) for k, q in qpos_rows.items()}
     targets = None if targets_m is None else resample_frames(targets_m, FRAME_RATE_HZ, fps)
-    # the frames first (it may fork a rendering helper), then the encoder process
-    with VideoFrames(articulator, rows, targets, pw, ph, views=views,
-                     msaa_samples=msaa_samples, processes=processes) as frames:
-        writer = None
-        if out_path is not None:
-            writer = VideoWriter(out_path, pw * len(views), ph * len(labels), fps, audio_path)
-        if png_dir is not None:
-            Path(png_dir).mkdir(parents=True, exist_ok=True)
-        try:
-            for j, frame in enumerate(frames):
-                if writer is not None:
-                    writer.append(frame)
-                if png_dir is not None:
-                    write_png(Path(png_dir) / f"frame_{j:05d}.png", frame)
-                if bar is not None:
-                    bar.update(1)
-        except BaseException:
-            if writer is not None:
-                writer.abort()
-            raise
-        if writer is not None:
-            writer.close()
-    return n_video
+    return job.render(rows, targets, bar)
 
 
 def lip_score(reference_cm: np.ndarray, synthetic_cm: np.ndarray) -> float:
@@ -1026,7 +1026,19 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
     except BaseException:
         _remove_empty(created)
         raise
+    job = None
     try:
+        if opt.video or opt.png_frames:
+            # forked now: pyrender's import, the scene, the GL context, the shaders and the
+            # encoder are made ready while this process inverts, fits and simulates
+            from artic_sim.video_job import VideoJob
+
+            labels = [k for k in ("physics", "analytic")
+                      if opt.controls in (k, "both")]
+            job = VideoJob(articulator, video_spec(
+                labels, tmp / "animation.mp4" if opt.video else None, size=opt.size,
+                fps=opt.fps, audio_path=audio, png_dir=tmp / "frames" if opt.png_frames else None,
+                views=opt.views, msaa_samples=opt.msaa_samples, processes=opt.render_processes))
         if plots is not None:
             plots.folder = tmp
         times_s = np.arange(len(features)) / FRAME_RATE_HZ
@@ -1062,33 +1074,33 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
             ema_sim = _simulated_ema(calibration, sim, coils_an, opt.controls)
             if plots is not None:  # drawn in parallel while the video is rendered and encoded
                 plots.coils_finish(ema_sim)
-        video_path = tmp / "animation.mp4" if opt.video else None
         n_video = 0
         if opt.video or opt.png_frames:
             with timer.stage("rendering", total=1, unit="frame") as bar:
-                n_video = render_stage(
-                    articulator, rows, video_path, fps=opt.fps, size=opt.size,
-                    audio_path=audio, targets_m=targets_m,
-                    png_dir=tmp / "frames" if opt.png_frames else None,
-                    views=opt.views, msaa_samples=opt.msaa_samples, bar=bar,
-                    processes=opt.render_processes)
+                n_video = render_video(job, articulator, rows, targets_m, bar)
 
         with timer.stage("report"):
             report = _write_outputs(tmp, features, ema_pred, targets_m, calibration,
                                     controls_an, qpos_an, coils_an, ema_sim, fit, sim,
                                     articulator, reference, opt, n_video, in_path, audio)
+            background = {}
             if plots is not None:
                 plots.join()
-                report["background_s"] = {"plots": plots.seconds}
+                background["plots"] = plots.seconds
+            if job is not None and job.setup_s is not None:
+                background["video setup"] = job.setup_s
+            if background:
+                report["background_s"] = background
             report["outputs"] = _output_names(tmp)
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        if plots is not None:
-            try:
-                plots.cancel()  # the worker writes into tmp: let it stop before removing
-            except BaseException:
-                pass
+        for worker in (plots, job):  # both write into tmp: let them stop before removing it
+            if worker is not None:
+                try:
+                    worker.cancel()
+                except BaseException:
+                    pass
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise

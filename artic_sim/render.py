@@ -55,6 +55,31 @@ BACKGROUND_RGB = (0.12, 0.13, 0.16)
 MARKER_SUBDIVISIONS = 1
 
 
+def import_pyrender_without_scipy():
+    """Import pyrender in a process that does nothing but render (the forked video job of
+    ``artic_sim.video_job``), with SciPy hidden from trimesh while it loads.
+
+    trimesh imports scipy.spatial, scipy.sparse and scipy.optimize eagerly where they are
+    installed, for features (k-d trees, convex hulls, graphs) this renderer never uses; that
+    is 0.5 s of the 0.9 s pyrender import on a 2-core machine. Hidden, trimesh keeps
+    placeholders that raise if one of those features is called. The process's later
+    imports of SciPy work as usual. Never call this in a process that may use trimesh for
+    anything else. Rendering after it gives the same pixels (tests/test_video_job.py)."""
+    import sys
+
+    if "pyrender" in sys.modules:
+        return sys.modules["pyrender"]
+    hide = "scipy" not in sys.modules
+    if hide:
+        sys.modules["scipy"] = None  # "import scipy..." raises ImportError meanwhile
+    try:
+        import pyrender
+    finally:
+        if hide and sys.modules.get("scipy", 0) is None:
+            del sys.modules["scipy"]
+    return pyrender
+
+
 @dataclass(frozen=True)
 class Camera:
     """A perspective camera: ``pose`` (4, 4) camera-to-world (looks along its -z), ``yfov_rad``."""
@@ -152,16 +177,53 @@ def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(norm, 1e-20)
 
 
-def _merge(parts):
-    """One trimesh of several (vertices, faces) pairs."""
-    import trimesh
+def corner_angle_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit vertex normals (V, 3): the unit face normals summed with each face's corner
+    angle at the vertex as weight (trimesh's ``vertex_normals``, without its SciPy sparse
+    matrix)."""
+    tri = np.asarray(verts, dtype=np.float64)[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    n = np.zeros((len(verts), 3))
+    for j in range(3):
+        a = tri[:, (j + 1) % 3] - tri[:, j]
+        b = tri[:, (j + 2) % 3] - tri[:, j]
+        cos = np.einsum("ij,ij->i", a, b) / np.maximum(
+            np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+        w = fn * np.arccos(np.clip(cos, -1.0, 1.0))[:, None]
+        for c in range(3):
+            n[:, c] += np.bincount(faces[:, j], weights=w[:, c], minlength=len(verts))
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
 
+
+def _static_mesh(pyrender, verts: np.ndarray, faces: np.ndarray, material, smooth: bool):
+    """A pyrender Mesh of (V, 3) vertices and (F, 3) faces: smooth (corner-angle vertex
+    normals) or flat (each face its own three vertices and normal), as
+    ``pyrender.Mesh.from_trimesh`` makes them."""
+    verts = np.asarray(verts, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if smooth:
+        prim = pyrender.Primitive(positions=verts.astype(np.float32),
+                                  normals=corner_angle_normals(verts, faces).astype(np.float32),
+                                  indices=faces.astype(np.uint32), material=material)
+    else:
+        tri = verts[faces]
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+        prim = pyrender.Primitive(positions=tri.reshape(-1, 3).astype(np.float32),
+                                  normals=np.repeat(fn, 3, axis=0).astype(np.float32),
+                                  material=material)
+    return pyrender.Mesh([prim])
+
+
+def _merge(parts) -> tuple[np.ndarray, np.ndarray]:
+    """One (vertices, faces) of several (vertices, faces) pairs."""
     verts, faces, off = [], [], 0
     for v, f in parts:
-        verts.append(v)
+        verts.append(np.asarray(v))
         faces.append(np.asarray(f) + off)
         off += len(v)
-    return trimesh.Trimesh(np.vstack(verts), np.vstack(faces), process=False)
+    return np.vstack(verts), np.vstack(faces)
 
 
 def _cut_local(piece, home_tf: np.ndarray):
@@ -459,18 +521,18 @@ class Renderer:
                     if cut is not None:
                         cut_parts.append((np.asarray(cut.vertices) @ g2b[:3, :3].T + g2b[:3, 3],
                                           np.asarray(cut.faces)))
-            full_tm = _merge(full_parts)
-            full = self.scene.add(pyrender.Mesh.from_trimesh(full_tm, material=mat,
-                                                             smooth=smooth), pose=body_tf)
+            full_v, full_f = _merge(full_parts)
+            full = self.scene.add(_static_mesh(pyrender, full_v, full_f, mat, smooth),
+                                  pose=body_tf)
             cut_node = None
             if want_cut:
                 if not cut_parts:
                     cut_node = False
                 else:
-                    cut_tm = _merge(cut_parts)
-                    if len(cut_tm.faces) != len(full_tm.faces):
-                        cut_node = self.scene.add(pyrender.Mesh.from_trimesh(
-                            cut_tm, material=mat, smooth=smooth), pose=body_tf)
+                    cut_v, cut_f = _merge(cut_parts)
+                    if len(cut_f) != len(full_f):
+                        cut_node = self.scene.add(_static_mesh(pyrender, cut_v, cut_f, mat,
+                                                               smooth), pose=body_tf)
             names = tuple(self.meshes.rigid[i].name for i in members)
             self._groups.append(_Group(body, names, full, cut_node))
         self._deform_materials = [self._material(PART_RGBA.get(p, PART_RGBA["other"]))
@@ -756,39 +818,48 @@ class VideoFrames:
     frame j is the views of every row at video frame j, rows stacked (labelled when there
     are several), (n_rows * height, n_views * width, 3) uint8.
 
+    The renderers can be made (and warmed up: :meth:`warm_up`) before the trajectories are
+    known: pass ``rows=None`` with the row ``labels``, then :meth:`set_rows` when they are
+    (``artic_sim.video_job`` does that while the fit runs).
+
     With ``processes=2`` a forked helper process renders the odd frames with its own
     Renderer while this one renders the even ones (a CPU rasteriser leaves the second core
     idle while it sets up geometry and reads back pixels); frames come back through a pipe
     one at a time, in lockstep, so memory stays at a frame or two. It costs a second
     Renderer (~0.3 s CPU) and pays off only where a core is free, so 1 is the default;
-    ``processes=None`` chooses 2 where it is safe (``fork`` available, 2+ CPUs, 4+ frames),
-    and 2 falls back to 1 where a GL context was already made in this process (see
-    :func:`gl_context_made`). The two ways give the same pixels (tests/test_pipeline.py). Use as a context manager (it stops the
-    helper on exit); create it before other child processes that must see EOF on pipes
-    (e.g. the video encoder), so the helper does not inherit their ends.
+    ``processes=None`` chooses 2 where it is safe (``fork`` available, 2+ CPUs), and 2
+    falls back to 1 where a GL context was already made in this process (see
+    :func:`gl_context_made`). The two ways give the same pixels (tests/test_pipeline.py).
+    Use as a context manager (it stops the helper on exit); create it before other child
+    processes that must see EOF on pipes (e.g. the video encoder), so the helper does not
+    inherit their ends.
 
     Args:
         model: MjModel / ArticulatorModel.
-        rows: {label: qpos (N, nq) at the video frame rate}, all of N frames.
+        rows: {label: qpos (N, nq) at the video frame rate}, all of N frames; or None
+            (then ``labels`` names the rows and :meth:`set_rows` gives them).
         targets_m: coil targets (N, n, 3) m per video frame, or None.
         width, height: each panel's size in pixels; views, msaa_samples: as ``Renderer``.
     """
 
-    def __init__(self, model, rows: dict, targets_m: Optional[np.ndarray], width: int,
-                 height: int, views: Sequence = DEFAULT_VIEWS, msaa_samples: int = 4,
-                 processes: Optional[int] = 1):
-        self.rows = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
-        self.labels = list(self.rows)
-        self.n_frames = len(next(iter(self.rows.values()))) if self.rows else 0
-        self.targets = None if targets_m is None else np.asarray(targets_m, dtype=np.float64)
+    def __init__(self, model, rows: Optional[dict], targets_m: Optional[np.ndarray],
+                 width: int, height: int, views: Sequence = DEFAULT_VIEWS,
+                 msaa_samples: int = 4, processes: Optional[int] = 1,
+                 labels: Optional[Sequence[str]] = None):
+        self.labels = list(rows) if rows is not None else list(labels or ())
+        if not self.labels:
+            raise RenderError("no trajectories to render")
+        self.rows: dict = {}
+        self.n_frames = 0
+        self.targets = None
         self.width, self.height = int(width), int(height)
         self.views, self.msaa_samples = tuple(views), int(msaa_samples)
         self.shape = (self.height * len(self.labels), self.width * len(self.views), 3)
         import multiprocessing as mp
 
         if processes is None:
-            processes = 2 if ((os.cpu_count() or 1) > 1 and self.n_frames >= 4) else 1
-        if "fork" not in mp.get_all_start_methods() or gl_context_made() or self.n_frames < 2:
+            processes = 2 if (os.cpu_count() or 1) > 1 else 1
+        if "fork" not in mp.get_all_start_methods() or gl_context_made():
             processes = 1
         self.processes = max(1, min(2, int(processes)))
         self._model = model
@@ -799,6 +870,8 @@ class VideoFrames:
         try:
             self._renderer = Renderer(model, self.width, self.height, views=self.views,
                                       msaa_samples=self.msaa_samples)
+            if rows is not None:
+                self.set_rows(rows, targets_m)
         except BaseException:
             self.close()
             raise
@@ -807,11 +880,44 @@ class VideoFrames:
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe(duplex=False)
+        self._conn, child = ctx.Pipe(duplex=True)
         self._proc = ctx.Process(target=_frame_helper, args=(self, child, self._conn),
                                  name="artic-render", daemon=True)
         self._proc.start()
         child.close()
+
+    def warm_up(self) -> None:
+        """Render the home posture once (shaders compiled, buffers made, with as many
+        target markers as the model has coils), so the first real frame costs no more than
+        the others. The helper process, where there is one, warms up by itself."""
+        _warm_up(self._renderer)
+
+    def set_rows(self, rows: dict, targets_m: Optional[np.ndarray] = None) -> None:
+        """The trajectories {label: qpos (N, nq)} (labels as at construction) and targets."""
+        if list(rows) != self.labels:
+            raise RenderError(f"rows {list(rows)} do not match the labels {self.labels}")
+        self.rows = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
+        lengths = {len(v) for v in self.rows.values()}
+        if len(lengths) != 1:
+            raise RenderError(f"trajectories of different lengths {sorted(lengths)}")
+        self.n_frames = lengths.pop()
+        self.targets = None if targets_m is None else np.asarray(targets_m, dtype=np.float64)
+        if self._proc is not None:
+            try:
+                self._conn.send(("rows", self.rows, self.targets))
+            except (BrokenPipeError, OSError):
+                raise RenderError(self._helper_error()) from None
+
+    def _helper_error(self) -> str:
+        """The helper's one-line error message, when it sent one before it ended."""
+        try:
+            if self._conn.poll(1.0):
+                tag, payload = self._conn.recv()
+                if tag == "error":
+                    return f"rendering helper: {payload}"
+        except (EOFError, OSError):
+            pass
+        return "the rendering helper process ended"
 
     def frame(self, renderer: "Renderer", j: int) -> np.ndarray:
         """Video frame ``j`` rendered with ``renderer``."""
@@ -857,8 +963,19 @@ class VideoFrames:
         self.close()
 
 
+def _warm_up(renderer: "Renderer") -> None:
+    """One render of the home posture with a target marker on every coil site (see
+    :meth:`VideoFrames.warm_up`)."""
+    m = renderer.meshes
+    home = m.home_qpos
+    d = m.kinematics(home)
+    targets = d.site_xpos[renderer._coil_ids] if renderer._coil_ids else None
+    renderer.render_views(home, targets)
+
+
 def _frame_helper(frames: VideoFrames, conn, parent_end) -> None:
-    """The forked rendering helper: the odd frames, each sent as ("frame", bytes); on an
+    """The forked rendering helper: builds and warms up its Renderer, waits for the rows
+    (("rows", rows, targets)), then sends the odd frames, each as ("frame", bytes); on an
     error ("error", "one-line message") and stop."""
     import signal
 
@@ -867,10 +984,14 @@ def _frame_helper(frames: VideoFrames, conn, parent_end) -> None:
     try:
         with Renderer(frames._model, frames.width, frames.height, views=frames.views,
                       msaa_samples=frames.msaa_samples) as renderer:
-            for j in range(1, frames.n_frames, 2):
+            _warm_up(renderer)
+            tag, rows, targets = conn.recv()
+            frames.rows, frames.targets = rows, targets
+            n = len(next(iter(rows.values())))
+            for j in range(1, n, 2):
                 conn.send(("frame", frames.frame(renderer, j).tobytes()))
-    except (BrokenPipeError, EOFError):
-        pass  # the main process stopped reading
+    except (BrokenPipeError, EOFError, ConnectionResetError):
+        pass  # the main process stopped reading (or never sent the rows)
     except BaseException as exc:
         try:
             conn.send(("error", f"{exc.__class__.__name__}: {exc}".splitlines()[0]))
