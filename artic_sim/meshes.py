@@ -179,6 +179,45 @@ def primitive_mesh(m: mujoco.MjModel, geom_id: int) -> Optional[tuple[np.ndarray
     return np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int32)
 
 
+def interpolating_spline(x: np.ndarray, y: np.ndarray, u: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Values and first derivatives at ``u`` (within [x[0], x[-1]]) of the interpolating
+    spline through (x (n,) increasing, y (n, d)): cubic with not-a-knot ends for n >= 4,
+    the parabola for n = 3, the line for n = 2 (``scipy.interpolate.make_interp_spline``
+    with k = min(3, n - 1), without SciPy's 0.4 s import)."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64).reshape(len(x), -1)
+    u = np.asarray(u, dtype=np.float64)
+    n = len(x)
+    if n < 2 or np.any(np.diff(x) <= 0):
+        raise ModelError(f"a spline needs 2+ points at increasing parameters, got {n}")
+    if n == 3:  # one parabola through three points (Newton form)
+        d1 = (y[1] - y[0]) / (x[1] - x[0])
+        d2 = ((y[2] - y[1]) / (x[2] - x[1]) - d1) / (x[2] - x[0])
+        t0, t1 = (u - x[0])[:, None], (u - x[1])[:, None]
+        return y[0] + d1 * t0 + d2 * t0 * t1, d1 + d2 * (t0 + t1)
+    h = np.diff(x)
+    slope = np.diff(y, axis=0) / h[:, None]
+    m = np.zeros((n, y.shape[1]))  # second derivatives at the knots (0 for a line)
+    if n >= 4:
+        a = np.zeros((n, n))
+        rhs = np.zeros((n, y.shape[1]))
+        for i in range(1, n - 1):
+            a[i, i - 1:i + 2] = h[i - 1], 2.0 * (h[i - 1] + h[i]), h[i]
+            rhs[i] = 6.0 * (slope[i] - slope[i - 1])
+        # not-a-knot: the third derivative is continuous at x[1] and at x[n-2]
+        a[0, :3] = h[1], -(h[0] + h[1]), h[0]
+        a[-1, -3:] = h[-1], -(h[-2] + h[-1]), h[-2]
+        m = np.linalg.solve(a, rhs)
+    i = np.clip(np.searchsorted(x, u, side="right") - 1, 0, n - 2)
+    t = (u - x[i])[:, None]
+    hi = h[i][:, None]
+    b = slope[i] - hi * (2.0 * m[i] + m[i + 1]) / 6.0
+    cubic = (m[i + 1] - m[i]) / (6.0 * hi)
+    return (y[i] + t * (b + t * (0.5 * m[i] + t * cubic)),
+            b + t * (m[i] + 3.0 * t * cubic))
+
+
 def _tube_surface(
     centres: np.ndarray,
     radii_lat: np.ndarray,
@@ -193,8 +232,6 @@ def _tube_surface(
     segment index: vertex near centre k has parameter k).  ``ends`` = how far (m) the tube
     extends before the first and after the last centre.
     """
-    from scipy.interpolate import make_interp_spline
-
     k = len(centres)
     t0 = centres[1] - centres[0]
     t1 = centres[-1] - centres[-2]
@@ -205,10 +242,8 @@ def _tube_surface(
     d = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     chord = np.concatenate([[0.0], np.cumsum(d)])
     idx_param = np.concatenate([[-1.0], np.arange(k, dtype=float), [float(k)]])
-    spline = make_interp_spline(chord, pts, k=min(3, len(pts) - 1))
     u = np.linspace(0.0, chord[-1], n_stations)
-    c = spline(u)
-    tangent = spline.derivative()(u)
+    c, tangent = interpolating_spline(chord, pts, u)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     lateral = np.array([0.0, 1.0, 0.0])
     lat = lateral[None, :] - (tangent @ lateral)[:, None] * tangent

@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from artic_sim.conventions import COILS, EMA_CHANNELS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS
+from artic_sim.conventions import COILS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS
 from artic_sim.data.ema import read_ema_cm
 from artic_sim.errors import DataError, OutputError
 
@@ -244,629 +244,27 @@ def lip_score(reference_cm: np.ndarray, synthetic_cm: np.ndarray) -> float:
     return obj_lip_score(hr, hs, float(np.percentile(hr, 5)), float(np.percentile(hs, 5)))
 
 
-def _nice_ticks(lo: float, hi: float, n: int = 4) -> np.ndarray:
-    """At most ``n`` + 1 round tick values covering [lo, hi] (fixed ticks: matplotlib's
-    locators are the slow part of a small plot)."""
-    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
-        return np.array([lo]) if np.isfinite(lo) else np.zeros(1)
-    raw = (hi - lo) / n
-    mag = 10.0 ** np.floor(np.log10(raw))
-    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
-    return np.arange(np.ceil(lo / step) * step, hi + 1e-9 * step, step)
-
-
-def _tick_labels(ticks: np.ndarray) -> list:
-    """Tick values as strings with the decimals the finest of them needs ("6.5", "7.0",
-    "7.5"), as matplotlib's ScalarFormatter writes them, without its per-draw formatting."""
-    decimals = 0
-    for v in ticks:
-        while decimals < 6 and abs(v - round(v, decimals)) > 1e-9 * max(1.0, abs(v)):
-            decimals += 1
-    return [f"{v:.{decimals}f}".replace("-", "\N{MINUS SIGN}") for v in np.asarray(ticks) + 0.0]
-
-
-class CoilFigure:
-    """coil_trajectories.png in two steps, so most of the drawing work is done while the
-    fit runs: the constructor lays out the 12 panels (one per EMA channel) with the
-    inverted targets and the measured EMA and draws what does not depend on the y ranges
-    (title, time axes, panel backgrounds) once, at the PNG's dpi; :meth:`finish` adds the
-    simulated traces, sets the y ranges, restores those pixels and draws over them only
-    the traces, the panel frames, the y axes and the legend (the order of a full draw).
-
-    times_s (T,), ema_pred_cm (T, 12), reference_cm (T', 12) or None."""
-
-    DPI = 80  # PNG resolution, dots per inch (880 x 880 pixels)
-
-    def __init__(self, times_s: np.ndarray, ema_pred_cm: np.ndarray,
-                 reference_cm: Optional[np.ndarray] = None):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        self.times_s = np.asarray(times_s, dtype=np.float64)
-        self.t_end_s = (float(self.times_s[-1]) + 1.0 / FRAME_RATE_HZ
-                        if len(self.times_s) else 1.0)
-        self.fig = fig = Figure(figsize=(11, 11), dpi=self.DPI)
-        # 12 independent axes given the same time range and ticks (not sharex: matplotlib
-        # then measures all 12 panels' tick labels to place each axis label, every draw)
-        self.axes = fig.subplots(6, 2, squeeze=False)
-        fig.subplots_adjust(left=0.08, right=0.98, bottom=0.05, top=0.95, hspace=0.15,
-                            wspace=0.18)
-        x_ticks = _nice_ticks(0.0, self.t_end_s, 5)
-        x_labels = _tick_labels(x_ticks)
-        self.traces: list = []
-        for c, ax in enumerate(self.axes.ravel()):
-            ax.set_autoscale_on(False)
-            traces = [np.asarray(ema_pred_cm[:, c])]
-            ax.plot(self.times_s, ema_pred_cm[:, c], color="k", lw=1.2,
-                    label="inverted (target)")
-            if reference_cm is not None:
-                n = min(len(reference_cm), len(self.times_s))
-                ax.plot(self.times_s[:n], reference_cm[:n, c], color="tab:green", lw=1.0,
-                        ls="--", label="measured")
-                traces.append(np.asarray(reference_cm[:n, c]))
-            self.traces.append(traces)
-            ax.set_ylabel(f"{EMA_CHANNELS[c]} (cm)", fontsize=8)
-            ax.set_xlim(0.0, self.t_end_s)
-            bottom = c >= len(EMA_CHANNELS) - 2
-            ax.set_xticks(x_ticks, labels=x_labels if bottom else [])
-            ax.tick_params(labelsize=7, labelbottom=bottom)
-            ax.yaxis.get_major_ticks(4)  # the y ticks' artists made now, labelled in finish
-            if bottom:
-                ax.set_xlabel("time (s)")
-        fig.suptitle("coil trajectories (EMA space)")
-        self.canvas = FigureCanvasAgg(fig)
-        late = [a for ax in self.axes.ravel()
-                for a in (*ax.lines, *ax.spines.values(), ax.yaxis)]
-        for artist in late:
-            artist.set_visible(False)
-        self.canvas.draw()
-        self.background = self.canvas.copy_from_bbox(fig.bbox)
-        for artist in late:
-            artist.set_visible(True)
-
-    def _set_ranges(self, traces_per_axis: list) -> None:
-        """y range of each panel: its traces' range padded by 5 %, with round ticks."""
-        for ax, traces in zip(self.axes.ravel(), traces_per_axis):
-            allv = np.concatenate(traces)
-            allv = allv[np.isfinite(allv)]
-            lo, hi = (float(allv.min()), float(allv.max())) if len(allv) else (0.0, 1.0)
-            pad = 0.05 * (hi - lo) if hi > lo else 0.05
-            ax.set_ylim(lo - pad, hi + pad)
-            ticks = _nice_ticks(lo - pad, hi + pad, 3)
-            ax.set_yticks(ticks, labels=_tick_labels(ticks))
-
-    def finish(self, folder, ema_sim_cm: dict) -> Path:
-        """Add {name: EMA (T, 12) cm} (red, blue), set the ranges, write the PNG."""
-        all_traces = []
-        for c, ax in enumerate(self.axes.ravel()):
-            traces = list(self.traces[c])
-            for (name, ema), colour in zip(ema_sim_cm.items(), ("tab:red", "tab:blue")):
-                ax.plot(self.times_s, ema[:, c], color=colour, lw=1.0, label=name)
-                traces.append(np.asarray(ema[:, c]))
-            all_traces.append(traces)
-        self._set_ranges(all_traces)
-        legend = self.axes[0, 0].legend(fontsize=7, loc="best")
-        self.canvas.restore_region(self.background)
-        for ax in self.axes.ravel():  # the order of Axes.draw: lines, spines, axes
-            for artist in (*ax.lines, *ax.spines.values(), ax.yaxis):
-                ax.draw_artist(artist)
-        self.axes[0, 0].draw_artist(legend)
-        return _save_pixels(np.asarray(self.canvas.buffer_rgba()), self.DPI,
-                            Path(folder) / "coil_trajectories.png")
-
-
-class ActivationsFigure:
-    """activations.png in two steps: the layout (axes, muscle names, colour bar) first,
-    the activations (T, M) in [0, 1] as a heat map, muscles x time, in :meth:`finish`.
-
-    The constructor also draws everything but the heat map once (at the PNG's dpi) and keeps
-    those pixels, so :meth:`finish` only restores them and draws the image and the frame
-    around it (the spines, which overlap it): the same pixels as a full draw at a fraction of its cost."""
-
-    DPI = 80  # PNG resolution, dots per inch (880 pixels wide)
-
-    def __init__(self, times_s: np.ndarray, muscle_names: Sequence[str]):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        times_s = np.asarray(times_s, dtype=np.float64)
-        t_end = float(times_s[-1]) + 1.0 / FRAME_RATE_HZ if len(times_s) else 1.0
-        self.shape = (len(muscle_names), len(times_s))
-        self.fig = fig = Figure(figsize=(11, 0.22 * len(muscle_names) + 1.5), dpi=self.DPI)
-        self.ax = ax = fig.subplots()
-        self.image = ax.imshow(np.zeros(self.shape), aspect="auto", origin="lower",
-                               extent=(0, t_end, -0.5, len(muscle_names) - 0.5),
-                               vmin=0.0, vmax=1.0, cmap="magma", interpolation="nearest")
-        ax.set_yticks(range(len(muscle_names)), labels=list(muscle_names), fontsize=7)
-        ax.set_xticks(_nice_ticks(0.0, t_end, 5))
-        ax.set_xlabel("time (s)")
-        cbar = fig.colorbar(self.image, ax=ax, label="activation")
-        cbar.set_ticks([0.0, 0.25, 0.5, 0.75, 1.0])
-        ax.set_title("muscle activations")
-        fig.subplots_adjust(left=0.2, right=0.98, bottom=0.12, top=0.92)
-        self.canvas = FigureCanvasAgg(fig)
-        self._overlay = [self.image, *ax.spines.values()]  # drawn in finish, in this order
-        for artist in self._overlay:
-            artist.set_visible(False)
-        self.canvas.draw()
-        self.background = self.canvas.copy_from_bbox(fig.bbox)
-        for artist in self._overlay:
-            artist.set_visible(True)
-
-    def finish(self, folder, activations: np.ndarray) -> Path:
-        a = np.asarray(activations, dtype=np.float64).T
-        if a.shape != self.shape:
-            raise DataError(f"activations have shape {a.T.shape}, the figure was laid out "
-                            f"for {self.shape[::-1]}")
-        self.image.set_data(a)
-        self.canvas.restore_region(self.background)
-        for artist in self._overlay:  # the frame over the image's edge, as in a full draw
-            self.ax.draw_artist(artist)
-        return _save_pixels(np.asarray(self.canvas.buffer_rgba()), self.DPI,
-                            Path(folder) / "activations.png")
-
-
-def _save_pixels(rgba: np.ndarray, dpi: float, path: Path) -> Path:
-    """PNG of an (H, W, 4) uint8 canvas buffer, written atomically. The figures are
-    opaque, so it is stored as RGB (a third faster to encode than savefig's RGBA)."""
-    from PIL import Image
-
-    from artic_sim.video import _tmp_name
-
-    tmp = _tmp_name(path)
-    try:
-        rgb = rgba[..., :3] if np.all(rgba[..., 3] == 255) else rgba
-        Image.fromarray(np.ascontiguousarray(rgb)).save(tmp, format="png", compress_level=1,
-                                                        dpi=(dpi, dpi))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def plot_activations(folder, times_s: np.ndarray, activations: np.ndarray,
-                     muscle_names: Sequence[str]) -> Path:
-    """activations.png: the heat map of activations (T, M) in [0, 1], muscles x time."""
-    return ActivationsFigure(times_s, muscle_names).finish(folder, activations)
+PLOT_NAMES = ("coil_trajectories.svg", "activations.svg")
 
 
 def save_plots(folder, times_s: np.ndarray, ema_pred_cm: np.ndarray,
                ema_sim_cm: dict, activations: Optional[np.ndarray],
                muscle_names: Sequence[str], reference_cm: Optional[np.ndarray] = None) -> list:
-    """coil_trajectories.png (12 channels: predicted, simulated, measured) and
-    activations.png (heat map, muscles x time). Returns the paths written.
+    """coil_trajectories.svg (12 channels, cm: inverted, measured, simulated) and
+    activations.svg (heat map, muscles x time) in ``folder``; returns the paths written.
+    Vector figures written directly (``artic_sim.plots``): a few milliseconds, no plotting
+    library to import."""
+    from artic_sim import plots
 
-    Drawn with matplotlib's object API on the Agg canvas (pyplot is never imported) and
-    with fixed ticks (:class:`CoilFigure`, :func:`plot_activations`)."""
-    written = [CoilFigure(times_s, ema_pred_cm, reference_cm).finish(folder, ema_sim_cm)]
+    folder = Path(folder)
+    written = [plots.write_svg(folder / PLOT_NAMES[0], plots.coil_trajectories_svg(
+        times_s, ema_pred_cm, ema_sim_cm, reference_cm))]
     if activations is not None:
-        written.append(plot_activations(folder, times_s, activations, muscle_names))
+        written.append(plots.write_svg(folder / PLOT_NAMES[1], plots.activations_svg(
+            times_s, activations, muscle_names)))
     return written
 
 
-class _PlotJobs:
-    """The plotting worker's state: runs the messages of :class:`BackgroundPlots` in order
-    (after a first error it skips the rest; ``BackgroundPlots.join()`` raises it)."""
-
-    def __init__(self):
-        self.paths: list = []
-        self.error: Optional[BaseException] = None
-        self.seconds = 0.0
-        self._coils: Optional[CoilFigure] = None
-        self._acts: Optional[ActivationsFigure] = None
-
-    def warm_up(self) -> None:
-        """Import matplotlib's figure and Agg canvas (the half second a cold process pays)
-        and lay out text once, while the main process inverts and fits."""
-        t0 = time.perf_counter()
-        try:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.figure import Figure
-
-            fig = Figure(figsize=(1, 1), dpi=20)
-            fig.text(0.5, 0.5, "0.5 s")
-            FigureCanvasAgg(fig).draw()
-        except Exception:
-            pass  # the real jobs will report any matplotlib problem
-        self.seconds += time.perf_counter() - t0
-
-    def run(self, message: tuple) -> None:
-        if self.error is not None:
-            return
-        t0 = time.perf_counter()
-        kind, args, kwargs = message
-        try:
-            if kind == "coils_begin":
-                self._coils = CoilFigure(*args, **kwargs)
-            elif kind == "coils_finish":
-                self.paths.append(self._coils.finish(*args, **kwargs))
-                self._coils = None
-            elif kind == "activations_begin":
-                self._acts = ActivationsFigure(*args, **kwargs)
-            elif kind == "activations":
-                folder, times_s, activations, names = args
-                if self._acts is not None and self._acts.shape == (len(names), len(times_s)):
-                    self.paths.append(self._acts.finish(folder, activations))
-                else:
-                    self.paths.append(plot_activations(*args, **kwargs))
-                self._acts = None
-            elif kind == "all":
-                self.paths.extend(save_plots(*args, **kwargs))
-            else:
-                raise ValueError(f"unknown plot job {kind!r}")
-        except BaseException as exc:  # handed to join()
-            self.error = exc
-        finally:
-            self.seconds += time.perf_counter() - t0
-
-
-class BackgroundPlots:
-    """The two plots drawn by a forked worker process (a thread where ``fork`` is
-    missing), started before the inversion so that matplotlib's import and the figures'
-    layout overlap the fit on the second core; a process, because a drawing thread would
-    hold the GIL the fit and the rendering loop need.
-
-    ``BackgroundPlots(folder)`` starts the worker; then, as the data arrive,
-    ``coils_begin(times_s, ema_pred_cm, reference_cm)`` (after the inversion),
-    ``activations(times_s, activations, muscle_names)`` (after the fit) and
-    ``coils_finish(ema_sim_cm)`` (after the simulation). ``BackgroundPlots(folder, *args)``
-    with :func:`save_plots`' arguments queues both plots at once. ``join()`` waits for the
-    worker and re-raises its exception (an OutputError if it died without one);
-    ``cancel()`` stops it without drawing more (on a failed run). ``seconds`` is the wall
-    time the worker spent (it overlaps the other stages, so it is not a stage of its own).
-    ``helper``: the worker forks a helper that draws the activations figure beside it
-    (see :func:`_plot_worker`); False where the cores are busy anyway (video runs)."""
-
-    _shared: Optional["BackgroundPlots"] = None  # the kept worker (see shared())
-
-    def __init__(self, folder=None, *args, persistent: bool = False, helper: bool = True,
-                 **kwargs):
-        import multiprocessing as mp
-
-        self._new_run(folder)
-        self._proc = self._thread = None
-        self.persistent = False
-        if "fork" in mp.get_all_start_methods():
-            ctx = mp.get_context("fork")
-            jobs_recv, self._jobs = ctx.Pipe(duplex=False)
-            _widen_pipe(self._jobs)
-            self._result, result_send = ctx.Pipe(duplex=False)
-            self.persistent = bool(persistent)
-            self._proc = ctx.Process(target=_plot_worker,
-                                     args=(jobs_recv, result_send,
-                                           (self._jobs, self._result), self.persistent,
-                                           helper),
-                                     name="artic-plots", daemon=True)
-            self._proc.start()
-            jobs_recv.close()
-            result_send.close()
-        else:
-            import queue
-            import threading
-
-            self._queue: "queue.Queue" = queue.Queue()
-            self._state = _PlotJobs()
-
-            def work():
-                while True:
-                    message = self._queue.get()
-                    if message is None:
-                        return
-                    self._state.run(message)
-
-            self._thread = threading.Thread(target=work, name="artic-plots", daemon=True)
-            self._thread.start()
-        if args or kwargs:
-            self._send("all", (self.folder, *args), kwargs)
-
-    def _new_run(self, folder) -> None:
-        self.seconds = 0.0
-        self.paths: list = []
-        self.folder = None if folder is None else Path(folder)  # where the PNGs go
-        self._sent = 0  # jobs sent this run
-        self._error: Optional[BaseException] = None
-
-    @classmethod
-    def shared(cls, folder=None) -> "BackgroundPlots":
-        """The worker kept between runs in this process (started on first use): a
-        server or a batch of utterances pays matplotlib's import once, not per run.
-        Where fork is missing, a new (thread) worker per run."""
-        kept = cls._shared
-        if kept is not None and kept._proc is not None and kept._proc.is_alive():
-            kept._new_run(folder)
-            return kept
-        new = cls(folder, persistent=True)
-        cls._shared = new if new.persistent else None
-        return new
-
-    def _drop(self) -> None:
-        """The worker is gone or unusable: close our ends, forget it."""
-        for conn in (self._jobs, self._result):
-            try:
-                conn.close()
-            except OSError:
-                pass
-        if self._proc is not None:
-            if self._proc.is_alive():
-                self._proc.terminate()
-            self._proc.join()
-            self._proc = None
-        if BackgroundPlots._shared is self:
-            BackgroundPlots._shared = None
-
-    def _send(self, kind: str, args: tuple, kwargs: Optional[dict] = None) -> None:
-        message = (kind, args, kwargs or {})
-        self._sent += 1
-        if self._proc is not None:
-            try:
-                self._jobs.send(message)
-            except (BrokenPipeError, OSError):
-                pass  # the worker died: join() reports it
-        elif self._thread is not None:
-            self._queue.put(message)
-
-    def coils_begin(self, times_s, ema_pred_cm, reference_cm=None) -> None:
-        self._send("coils_begin", (times_s, ema_pred_cm, reference_cm))
-
-    def coils_finish(self, ema_sim_cm: dict) -> None:
-        self._send("coils_finish", (self.folder, ema_sim_cm))
-
-    def activations_begin(self, times_s, muscle_names) -> None:
-        self._send("activations_begin", (times_s, list(muscle_names)))
-
-    def activations(self, times_s, activations, muscle_names) -> None:
-        self._send("activations", (self.folder, times_s, activations, list(muscle_names)))
-
-    def join(self) -> list:
-        """Wait for the queued plots; their paths, or the worker's exception raised."""
-        if self._proc is not None:
-            try:
-                self._jobs.send(None)  # no more jobs: report
-                if not self.persistent:
-                    self._jobs.close()
-                status, value, self.seconds = self._result.recv()
-            except (EOFError, BrokenPipeError, OSError):
-                status, value = "error", OutputError(
-                    "the plotting process ended without a result", self.folder or "plots")
-                self.persistent = False
-            if not self.persistent:
-                self._proc.join()
-                self._result.close()
-                self._proc = None
-            if status == "ok":
-                self.paths = [Path(p) for p in value]
-            else:
-                self._error = value
-        elif self._thread is not None:
-            self._queue.put(None)
-            self._thread.join()
-            self._thread = None
-            self.seconds, self.paths = self._state.seconds, self._state.paths
-            self._error = self._state.error
-        if self._error is not None:
-            raise self._error
-        return self.paths
-
-    def cancel(self) -> None:
-        """Stop the worker after the job it is on (nothing more is drawn) and wait for it,
-        so a failed run can remove the folder it writes into. A kept worker
-        (:meth:`shared`) drops this run's jobs, acknowledges, and stays."""
-        if self._proc is not None and self.persistent:
-            try:
-                self._jobs.send("cancel")
-                while self._result.recv()[0] != "cancelled":
-                    pass
-                return
-            except (EOFError, BrokenPipeError, OSError):
-                self._drop()
-                return
-        if self._proc is not None:
-            try:
-                self._jobs.close()  # EOF: the worker stops
-            except OSError:
-                pass
-            if self._sent == 0:  # still importing matplotlib, nothing written: our own child
-                self._proc.terminate()
-            self._proc.join()
-            self._result.close()
-            self._proc = None
-        elif self._thread is not None:
-            while True:  # drop what is still queued
-                try:
-                    self._queue.get_nowait()
-                except Exception:
-                    break
-            self._queue.put(None)
-            self._thread.join()
-            self._thread = None
-
-
-def _plot_result(state: _PlotJobs) -> tuple:
-    """(("ok", paths) or ("error", exception), seconds) of one run's jobs."""
-    if state.error is None:
-        return ("ok", [str(p) for p in state.paths], state.seconds)
-    exc = state.error
-    try:
-        import pickle
-
-        pickle.loads(pickle.dumps(exc))
-        return ("error", exc, state.seconds)
-    except Exception:
-        return ("error", OutputError(f"plotting failed: {exc}"), state.seconds)
-
-
-PLOT_PIPE_BYTES = 1 << 20  # bytes: room for a run's plot jobs (~0.1 MB for 2 s of speech)
-
-
-def _widen_pipe(conn, size_bytes: int = PLOT_PIPE_BYTES) -> None:
-    """Grow the kernel buffer of a multiprocessing pipe (Linux F_SETPIPE_SZ; default 64 KiB)
-    so that sending the plot jobs never blocks the main process while the worker is still
-    importing matplotlib or drawing (2 s of speech: ~23 KB + 55 KB + 42 KB of arrays).
-    Elsewhere, or above the system's limit, the pipe stays as it is."""
-    try:
-        import fcntl
-
-        fcntl.fcntl(conn.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), size_bytes)
-    except (ImportError, OSError, ValueError):
-        pass
-
-
-_HELPER_JOBS = ("activations_begin", "activations")  # drawn by the worker's helper process
-
-
-def _plot_worker(jobs, send, parent_ends: tuple = (), persistent: bool = False,
-                 helper: bool = True) -> None:
-    """The forked plotting process: warm up, run the jobs until None (then send ("ok",
-    paths) or ("error", exception), and the seconds spent) or EOF (cancelled: send nothing).
-    ``persistent``: after None, wait for the next run's jobs; "cancel" drops the current
-    run's and is acknowledged with ("cancelled", None, 0.0).
-    ``parent_ends``: the main process's ends of the two pipes, inherited by the fork and
-    closed here (else the jobs pipe would never reach EOF).
-
-    Once matplotlib is imported the worker forks a helper (:class:`_PlotHelper`) that draws
-    the activations figure while the worker draws the coil figure: the two figures' work
-    then runs on both cores once the main process is done, instead of one after the other
-    (``helper=False``: the worker draws both)."""
-    import signal
-
-    for conn in parent_ends:
-        conn.close()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    state = _PlotJobs()
-    state.warm_up()
-    helper = _PlotHelper.start(closing=(jobs, send)) if helper else None
-    try:
-        _serve_plot_jobs(jobs, send, state, persistent, helper)
-    finally:
-        if helper is not None:
-            helper.stop()
-    send.close()
-
-
-def _serve_plot_jobs(jobs, send, state: "_PlotJobs", persistent: bool,
-                     helper: Optional["_PlotHelper"]) -> None:
-    """The message loop of :func:`_plot_worker` (and, without a helper, of the helper).
-    With a helper, every message already in the pipe is read before a local job runs, so
-    the helper's jobs reach it at once instead of after the coil figure's work."""
-    pending: list = []
-    while True:
-        try:
-            # read on until a control message (None, "cancel"): after None comes EOF
-            while helper is not None and (not pending or (
-                    pending[-1] is not None and pending[-1] != "cancel" and jobs.poll())):
-                message = jobs.recv()
-                if message is not None and message != "cancel" and message[0] in _HELPER_JOBS:
-                    helper.send(message)
-                else:
-                    pending.append(message)
-            message = pending.pop(0) if pending else jobs.recv()
-        except (EOFError, OSError):
-            return  # cancelled (or the main process is gone)
-        if message == "cancel":
-            if helper is not None:
-                helper.cancel()
-            state = _PlotJobs()
-            send.send(("cancelled", None, 0.0))
-        elif message is None:
-            result = _plot_result(state)
-            if helper is not None:
-                result = _merge_plot_results(helper.result(), result)
-            send.send(result)
-            if not persistent:
-                return
-            state = _PlotJobs()
-        else:
-            state.run(message)
-
-
-def _merge_plot_results(first: tuple, second: tuple) -> tuple:
-    """One result of two processes' (status, value, seconds): the first error, else both
-    path lists; seconds: the longer of the two (they draw at the same time)."""
-    seconds = max(first[2], second[2])
-    for status, value, _ in (second, first):
-        if status != "ok":
-            return (status, value, seconds)
-    return ("ok", list(first[1]) + list(second[1]), seconds)
-
-
-class _PlotHelper:
-    """A process forked by the plot worker (matplotlib already imported: the fork costs
-    milliseconds) that serves the activations jobs with the same loop, kept until
-    :meth:`stop`. ``start`` returns None where it cannot fork (the worker then draws both)."""
-
-    def __init__(self, pid: int, jobs, results):
-        self.pid, self._jobs, self._results = pid, jobs, results
-        self._alive = True
-
-    @classmethod
-    def start(cls, closing: tuple = ()) -> Optional["_PlotHelper"]:
-        import multiprocessing as mp
-
-        if not hasattr(os, "fork"):
-            return None
-        jobs_recv, jobs_send = mp.Pipe(duplex=False)
-        _widen_pipe(jobs_send)
-        results_recv, results_send = mp.Pipe(duplex=False)
-        try:
-            pid = os.fork()
-        except OSError:
-            for conn in (jobs_recv, jobs_send, results_recv, results_send):
-                conn.close()
-            return None
-        if pid == 0:  # the helper: never returns into the worker's code
-            code = 0
-            try:
-                for conn in (*closing, jobs_send, results_recv):
-                    conn.close()
-                _serve_plot_jobs(jobs_recv, results_send, _PlotJobs(), True, None)
-            except BaseException:
-                code = 1
-            finally:
-                os._exit(code)
-        jobs_recv.close()
-        results_send.close()
-        return cls(pid, jobs_send, results_recv)
-
-    def send(self, message) -> None:
-        if self._alive:
-            try:
-                self._jobs.send(message)
-            except (BrokenPipeError, OSError):
-                self._alive = False  # result() reports it
-
-    def result(self) -> tuple:
-        """This run's (status, value, seconds) from the helper."""
-        try:
-            self._jobs.send(None)
-            return self._results.recv()
-        except (EOFError, BrokenPipeError, OSError):
-            self._alive = False
-            return ("error", OutputError("the activations plotting process ended without a "
-                                         "result", "activations.png"), 0.0)
-
-    def cancel(self) -> None:
-        """Drop the helper's jobs of this run (after the one it is on); it stays."""
-        try:
-            self._jobs.send("cancel")
-            while self._results.recv()[0] != "cancelled":
-                pass
-        except (EOFError, BrokenPipeError, OSError):
-            self._alive = False
-
-    def stop(self) -> None:
-        """EOF to the helper; wait for it to finish the job it is on and exit."""
-        for conn in (self._jobs, self._results):
-            try:
-                conn.close()
-            except OSError:
-                pass
-        try:
-            os.waitpid(self.pid, 0)
-        except ChildProcessError:
-            pass
-
-
-# --------------------------------------------------------------------------- the run
 @dataclass
 class AnimateOptions:
     """What ``sim-animate`` does. Sizes in pixels, rates in Hz / frames per second."""
@@ -880,10 +278,7 @@ class AnimateOptions:
     size: Optional[tuple[int, int]] = None
     video: bool = True
     png_frames: bool = False
-    plots: bool = True  # coil_trajectories.png and activations.png (drawn in parallel)
-    # keep the plot worker for the next run in this process (BackgroundPlots.shared): a
-    # server or a batch pays matplotlib's import once
-    keep_plot_worker: bool = False
+    plots: bool = True  # coil_trajectories.svg and activations.svg
     msaa_samples: int = 4
     render_processes: int = 1  # 2: a forked helper renders every other video frame
     views: tuple = ("midsagittal", "three_quarter")
@@ -968,27 +363,11 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     """Run every stage on ``in_path`` (a (T, 41) .npy or a .wav) and write ``out_dir``.
 
     Inputs are all checked before any work (and before anything is written); outputs go to
-    a temporary folder that replaces ``out_dir`` at the end. The plot worker is started
-    first (it only imports matplotlib until the data arrive), so that its start-up overlaps
-    the checks, the loading, the inversion and the fit; a failed run stops it.
+    a temporary folder that replaces ``out_dir`` at the end. With video, the video's set-up
+    runs in a process forked before the inversion (``artic_sim.video_job``), overlapping
+    the inversion, the fit and the simulation; a failed run stops it.
     """
     opt = options or AnimateOptions()
-    plots = None
-    if opt.plots:
-        # the helper process only where cores fall idle at the end: a video run's rendering
-        # (llvmpipe threads, ffmpeg) already fills them and loses more to a third process
-        plots = (BackgroundPlots.shared() if opt.keep_plot_worker
-                 else BackgroundPlots(None, helper=not (opt.video or opt.png_frames)))
-    try:
-        return _animate(in_path, out_dir, opt, plots)
-    except BaseException:
-        if plots is not None:
-            plots.cancel()
-        raise
-
-
-def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundPlots"]
-             ) -> AnimateResult:
     from artic_sim.model import ArticulatorModel
 
     if opt.controls not in CONTROLS:
@@ -1039,15 +418,9 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
                 labels, tmp / "animation.mp4" if opt.video else None, size=opt.size,
                 fps=opt.fps, audio_path=audio, png_dir=tmp / "frames" if opt.png_frames else None,
                 views=opt.views, msaa_samples=opt.msaa_samples, processes=opt.render_processes))
-        if plots is not None:
-            plots.folder = tmp
         times_s = np.arange(len(features)) / FRAME_RATE_HZ
         with timer.stage("inversion"):
             ema_pred = inversion_stage(inversion_model, features)
-        if plots is not None:
-            plots.coils_begin(times_s, ema_pred, reference)
-            if opt.controls in ("physics", "both"):
-                plots.activations_begin(times_s, articulator.muscle_names)
         with timer.stage("calibration"):
             calibration, targets_m = calibration_stage(ema_pred, articulator)
         with timer.stage("analytic"):
@@ -1056,8 +429,6 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
         if opt.controls in ("physics", "both"):
             with timer.stage("fit"):
                 fit = fit_stage(articulator, targets_m, initial_qpos=qpos_an)
-            if plots is not None:
-                plots.activations(times_s, fit.activations, articulator.muscle_names)
             with timer.stage("simulation"):
                 # the controls whose activation dynamics reproduce the fitted activations
                 # (FitResult.controls; the activations themselves for a fit without them)
@@ -1069,38 +440,33 @@ def _animate(in_path, out_dir, opt: AnimateOptions, plots: Optional["BackgroundP
             rows["physics"] = sim.qpos
         if opt.controls in ("analytic", "both"):
             rows["analytic"] = qpos_an
-        with timer.stage("report", show=False):  # its first part: what the plots need
+        # the arrays and the plots first: with video, the job may still be setting up
+        with timer.stage("report", show=False):
             coils_an = _coil_positions_of_qpos(articulator, qpos_an)
             ema_sim = _simulated_ema(calibration, sim, coils_an, opt.controls)
-            if plots is not None:  # drawn in parallel while the video is rendered and encoded
-                plots.coils_finish(ema_sim)
-        n_video = 0
-        if opt.video or opt.png_frames:
-            with timer.stage("rendering", total=1, unit="frame") as bar:
-                n_video = render_video(job, articulator, rows, targets_m, bar)
-
-        with timer.stage("report"):
             report = _write_outputs(tmp, features, ema_pred, targets_m, calibration,
                                     controls_an, qpos_an, coils_an, ema_sim, fit, sim,
-                                    articulator, reference, opt, n_video, in_path, audio)
-            background = {}
-            if plots is not None:
-                plots.join()
-                background["plots"] = plots.seconds
-            if job is not None and job.setup_s is not None:
-                background["video setup"] = job.setup_s
-            if background:
-                report["background_s"] = background
+                                    articulator, reference, opt, in_path, audio)
+            if opt.plots:
+                save_plots(tmp, times_s, ema_pred, ema_sim,
+                           None if fit is None else fit.activations, articulator.muscle_names,
+                           reference)
+        if job is not None:
+            with timer.stage("rendering", total=1, unit="frame") as bar:
+                report["video"]["frames"] = render_video(job, articulator, rows, targets_m,
+                                                         bar)
+            if job.setup_s is not None:
+                report["background_s"] = {"video setup": job.setup_s}
+        with timer.stage("report"):
             report["outputs"] = _output_names(tmp)
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        for worker in (plots, job):  # both write into tmp: let them stop before removing it
-            if worker is not None:
-                try:
-                    worker.cancel()
-                except BaseException:
-                    pass
+        if job is not None:  # it writes into tmp: let it stop before removing tmp
+            try:
+                job.cancel()
+            except BaseException:
+                pass
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise
@@ -1126,10 +492,10 @@ def _output_names(tmp: Path) -> list:
 
 
 def _write_outputs(tmp, features, ema_pred, targets_m, calibration, controls_an, qpos_an,
-                   coils_an, ema_sim, fit, sim, articulator, reference, opt, n_video, in_path,
+                   coils_an, ema_sim, fit, sim, articulator, reference, opt, in_path,
                    audio) -> dict:
     """Write the arrays (ema_pred.npy, activations.npy, trajectories.npz, calibration.json)
-    and return the report (without stage timings; the plots are drawn elsewhere)."""
+    and return the report (without stage timings; the video frame count is filled in later)."""
     n = len(features)
     times_s = np.arange(n) / FRAME_RATE_HZ
     _save_npy(tmp / "ema_pred.npy", ema_pred.astype(np.float32))
@@ -1164,7 +530,7 @@ def _write_outputs(tmp, features, ema_pred, targets_m, calibration, controls_an,
         "frame_rate_hz": FRAME_RATE_HZ,
         "duration_s": n / FRAME_RATE_HZ,
         "controls": opt.controls,
-        "video": {"path": "animation.mp4" if opt.video else None, "frames": n_video,
+        "video": {"path": "animation.mp4" if opt.video else None, "frames": 0,
                   "fps": opt.fps, "audio": audio is not None and opt.video},
         "analytic": {"coil_error_mm": coil_stats(midsagittal_mm(coils_an, targets_m))},
     }

@@ -164,3 +164,22 @@ def test_real_model_tongue_surface_carries_its_coils():
             lo, hi = art.joint_range(name)
             q[art.qpos_index(name)] = rng.uniform(lo, hi) * 0.8
         assert np.all(gaps_mm(q) < rest + 1.5)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 8, 12])
+def test_interpolating_spline_matches_scipy(n):
+    """The tongue tube's centre-line spline equals scipy's make_interp_spline (k = min(3,
+    n - 1), not-a-knot) in value and first derivative, to 1e-12."""
+    from scipy.interpolate import make_interp_spline
+
+    from artic_sim.meshes import interpolating_spline
+
+    rng = np.random.default_rng(n)
+    x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 1.0, n - 1))])
+    y = rng.normal(size=(n, 3))
+    u = np.linspace(0.0, x[-1], 57)
+    ref = make_interp_spline(x, y, k=min(3, n - 1))
+    v, d = interpolating_spline(x, y, u)
+    np.testing.assert_allclose(v, ref(u), atol=1e-12)
+    np.testing.assert_allclose(d, ref.derivative()(u), atol=1e-12)
+    np.testing.assert_allclose(interpolating_spline(x, y, x)[0], y, atol=1e-12)  # it interpolates

@@ -91,8 +91,8 @@ def test_physics_run_writes_every_output(articulator, model_dir, inputs, tmp_pat
     assert _run([inputs / "feats.npy", "--model", model_dir, "--out", out, "--no-video",
                  "--reference", ref]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(["activations.npy", "activations.png", "calibration.json",
-                            "coil_trajectories.png", "ema_pred.npy", "report.json",
+    assert names == sorted(["activations.npy", "activations.svg", "calibration.json",
+                            "coil_trajectories.svg", "ema_pred.npy", "report.json",
                             "trajectories.npz"])
     n = len(np.load(inputs / "feats.npy"))
     assert np.load(out / "ema_pred.npy").shape == (n, 12)
@@ -190,31 +190,24 @@ def test_no_plots_option(model_dir, inputs, tmp_path):
     out = tmp_path / "np"
     assert _run([inputs / "feats.npy", "--model", model_dir, "--out", out, "--no-video",
                  "--controls", "analytic", "--no-plots"]) == 0
-    assert not list(out.glob("*.png"))
+    assert not list(out.glob("*.svg"))
     rep = json.loads((out / "report.json").read_text())
     assert sorted(rep["outputs"]) == sorted(p.name for p in out.iterdir())
     assert "background_s" not in rep
 
 
 @pytest.mark.gl
-@pytest.mark.parametrize("worker", ["process", "thread"])
-def test_plot_failure_while_rendering_leaves_nothing(model_dir, inputs, tmp_path, monkeypatch,
-                                                     capsys, worker):
-    """The plots are drawn by a forked process (a thread where fork is missing) during the
-    rendering: its error still fails the run (one line, exit 2) and no output or temporary
-    folder is left."""
-    import multiprocessing
-
+def test_plot_failure_while_the_video_job_runs_leaves_nothing(model_dir, inputs, tmp_path,
+                                                             monkeypatch, capsys):
+    """A plot that fails after the video job was forked fails the run (one line, exit 2):
+    the job is stopped and no output or temporary folder is left."""
+    from artic_sim import plots
     from artic_sim.errors import RenderError
 
-    if worker == "thread":
-        monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
-
-    def broken(self, folder, *args, **kwargs):
-        (folder / "coil_trajectories.png").write_bytes(b"half")  # a half-written file
+    def broken(*args, **kwargs):
         raise RenderError("plotting failed (test)")
 
-    monkeypatch.setattr(pipeline.CoilFigure, "finish", broken)
+    monkeypatch.setattr(plots, "coil_trajectories_svg", broken)
     out = tmp_path / "p"
     assert _run([inputs / "feats.npy", "--model", model_dir, "--out", out, "--controls",
                  "analytic", "--size", "64x48", "--fps", "10", "--antialias", "0"]) == 2
@@ -226,8 +219,8 @@ def test_plot_failure_while_rendering_leaves_nothing(model_dir, inputs, tmp_path
 def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     """``sim-animate --no-video`` with the bundled (BiGRU) model in a fresh interpreter:
     the outputs and plots are written, and the main process never imported torch, the
-    training package, pyrender, trimesh, imageio-ffmpeg or matplotlib (the plots are drawn
-    by the forked worker), nor tqdm (--quiet: no progress bars)."""
+    training package, pyrender, trimesh, imageio-ffmpeg or matplotlib (the plots are SVG
+    written directly), nor tqdm (--quiet: no progress bars)."""
     import subprocess
     import sys
 
@@ -242,7 +235,7 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
                            "--no-video", "--quiet"], capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     assert "IMPORTED []" in proc.stdout
-    assert {"coil_trajectories.png", "activations.png", "ema_pred.npy"} <= {
+    assert {"coil_trajectories.svg", "activations.svg", "ema_pred.npy"} <= {
         p.name for p in out.iterdir()}
     assert np.load(out / "ema_pred.npy").shape == (40, 12)
 
@@ -303,167 +296,3 @@ def test_two_rendering_processes_give_the_same_frames(tmp_path):
         else:
             assert "FAILED rendering helper: RenderError: helper broke (test)" in proc.stdout
             assert "LEFT []" in proc.stdout
-
-
-_KEPT_WORKER_SCRIPT = """
-import sys
-from pathlib import Path
-from artic_sim import pipeline
-from artic_sim.errors import SimulationError
-feats, model, out = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
-opt = pipeline.AnimateOptions(model_dir=model, video=False, progress=False,
-                              keep_plot_worker=True)
-pids = []
-for k in range(4):
-    if k == 2:  # a failing run: its jobs are dropped, the worker stays
-        real = pipeline.fit_stage
-        def boom(*a, **kw):
-            raise SimulationError("unstable (test)")
-        pipeline.fit_stage = boom
-        try:
-            pipeline.animate(feats, out / f"run{k}", opt)
-        except SimulationError:
-            pass
-        pipeline.fit_stage = real
-    else:
-        rep = pipeline.animate(feats, out / f"run{k}", opt).report
-        assert {"coil_trajectories.png", "activations.png"} <= set(rep["outputs"])
-    pids.append(pipeline.BackgroundPlots._shared._proc.pid)
-print("PIDS", len(set(pids)), sorted(p.name for p in out.iterdir()))
-"""
-
-
-def test_kept_plot_worker_serves_several_runs(model_dir, inputs, tmp_path):
-    """AnimateOptions(keep_plot_worker=True): one plot worker draws the plots of several
-    runs in one process, a failed run in between leaves nothing behind and the worker
-    serves the next run."""
-    import subprocess
-    import sys
-
-    out = tmp_path / "runs"
-    out.mkdir()
-    proc = subprocess.run([sys.executable, "-c", _KEPT_WORKER_SCRIPT, str(inputs / "feats.npy"),
-                           str(model_dir), str(out)], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "PIDS 1 ['run0', 'run1', 'run3']" in proc.stdout
-
-
-def _plot_inputs(n_frames=120, n_muscles=5):
-    rng = np.random.default_rng(7)
-    times = np.arange(n_frames) / FRAME_RATE_HZ
-    ema = np.cumsum(rng.normal(0, 0.05, (n_frames, 12)), axis=0) + 3.0
-    acts = rng.uniform(0, 1, (n_frames, n_muscles))
-    return times, ema, acts, [f"muscle_{k}" for k in range(n_muscles)]
-
-
-def test_tick_labels_as_matplotlib_writes_them():
-    from matplotlib.ticker import ScalarFormatter
-
-    for ticks in ([6.5, 7.0, 7.5], [-2.0, -1.0, 0.0, 1.0], [0.0, 0.25, 0.5], [2.0, 4.0],
-                  [-0.5, 0.0, 0.5, 1.0], [0.0, 0.5, 1.0, 1.5, 2.0]):
-        fmt = ScalarFormatter()
-        fmt.create_dummy_axis()
-        assert pipeline._tick_labels(np.array(ticks)) == fmt.format_ticks(ticks), ticks
-
-
-def test_activations_figure_finish_matches_a_full_draw(tmp_path):
-    """finish() restores the pre-drawn layout and draws only the heat map and its frame:
-    the PNG equals matplotlib's full draw of the same figure except where the tick marks
-    meet the frame (a few pixels, <= 16/255 per channel)."""
-    from PIL import Image
-
-    times, _, acts, names = _plot_inputs()
-    fig = pipeline.ActivationsFigure(times, names)
-    path = fig.finish(tmp_path, acts)
-    fig.fig.savefig(tmp_path / "full.png", dpi=fig.DPI)
-    fast = np.asarray(Image.open(path).convert("RGB"), dtype=int)
-    full = np.asarray(Image.open(tmp_path / "full.png").convert("RGB"), dtype=int)
-    assert fast.shape == full.shape
-    diff = np.abs(fast - full).max(axis=-1)
-    assert np.count_nonzero(diff) <= 2 * len(names) + 10 and diff.max() <= 16
-    assert fast.std() > 20  # not blank: the heat map is there
-
-
-def test_coil_figure_finish_matches_a_full_draw(tmp_path):
-    """The coil figure's pre-drawn time axes plus the late traces, frames and y axes equal
-    matplotlib's full draw of the same figure but where tick marks meet the panel frames
-    (< 100 pixels, <= 8/255 per channel)."""
-    from PIL import Image
-
-    times, ema, _, _ = _plot_inputs()
-    fig = pipeline.CoilFigure(times, ema, reference_cm=ema[:100] - 0.05)
-    path = fig.finish(tmp_path, {"physics": ema + 0.3, "analytic": ema - 0.2})
-    fig.fig.savefig(tmp_path / "full.png", dpi=fig.DPI)
-    fast = np.asarray(Image.open(path).convert("RGB"), dtype=int)
-    full = np.asarray(Image.open(tmp_path / "full.png").convert("RGB"), dtype=int)
-    assert fast.shape == full.shape == (880, 880, 3)
-    diff = np.abs(fast - full).max(axis=-1)
-    assert np.count_nonzero(diff) <= 100 and diff.max() <= 8
-    assert (fast[..., 0] > fast[..., 2] + 80).sum() > 500  # the red physics traces are drawn
-
-
-def test_plot_worker_draws_the_figures_in_two_processes(tmp_path, monkeypatch):
-    """The forked worker hands the activations figure to its helper process: both PNGs
-    are written, by two different processes other than this one, and an error in the
-    helper fails join() with its message."""
-    import os
-
-    real_coils, real_acts = pipeline.CoilFigure.finish, pipeline.ActivationsFigure.finish
-
-    def coils(self, folder, *a, **k):
-        (folder / "coils.pid").write_text(str(os.getpid()))
-        return real_coils(self, folder, *a, **k)
-
-    def acts(self, folder, *a, **k):
-        (folder / "acts.pid").write_text(str(os.getpid()))
-        return real_acts(self, folder, *a, **k)
-
-    monkeypatch.setattr(pipeline.CoilFigure, "finish", coils)
-    monkeypatch.setattr(pipeline.ActivationsFigure, "finish", acts)
-    times, ema, activations, names = _plot_inputs()
-    plots = pipeline.BackgroundPlots(tmp_path)
-    plots.coils_begin(times, ema)
-    plots.activations_begin(times, names)
-    plots.activations(times, activations, names)
-    plots.coils_finish({"physics": ema + 0.1})
-    paths = plots.join()
-    assert [p.name for p in paths] == ["activations.png", "coil_trajectories.png"]
-    pids = {int((tmp_path / n).read_text()) for n in ("coils.pid", "acts.pid")}
-    assert len(pids) == 2 and os.getpid() not in pids
-
-    def broken(self, folder, *a, **k):
-        raise SimulationError("heat map broke (test)")
-
-    monkeypatch.setattr(pipeline.ActivationsFigure, "finish", broken)
-    plots = pipeline.BackgroundPlots(tmp_path / "b")
-    (tmp_path / "b").mkdir()
-    plots.coils_begin(times, ema)
-    plots.activations_begin(times, names)
-    plots.activations(times, activations, names)
-    plots.coils_finish({"physics": ema})
-    with pytest.raises(SimulationError, match="heat map broke"):
-        plots.join()
-
-
-def test_sending_plot_jobs_does_not_wait_for_the_worker(tmp_path, monkeypatch):
-    """The jobs pipe holds a run's plot data: queueing ~0.3 MB of jobs returns at once
-    while the worker is still busy (here: held up in its warm-up), not when it reads."""
-    import time
-
-    real_warm = pipeline._PlotJobs.warm_up
-
-    def slow_warm(self):
-        time.sleep(1.5)
-        real_warm(self)
-
-    monkeypatch.setattr(pipeline._PlotJobs, "warm_up", slow_warm)
-    times, ema, activations, names = _plot_inputs(n_frames=2000)
-    plots = pipeline.BackgroundPlots(tmp_path)
-    t0 = time.perf_counter()
-    plots.coils_begin(times, ema)
-    plots.activations_begin(times, names)
-    plots.activations(times, activations, names)
-    plots.coils_finish({"physics": ema})
-    sent_s = time.perf_counter() - t0
-    assert {p.name for p in plots.join()} == {"activations.png", "coil_trajectories.png"}
-    assert sent_s < 0.5, sent_s

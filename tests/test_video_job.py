@@ -23,7 +23,9 @@ art = ArticulatorModel.load()
 q = np.repeat(art.home_qpos[None], 40, axis=0)
 q[:, art.qpos_index("jaw_open")] = np.linspace(0.0, 0.25, 40)  # the jaw opens
 rows = {"physics": q, "analytic": q[::-1].copy()}
-targets = np.repeat(art.coil_positions_at_m(art.home_qpos)[None], 40, axis=0)
+# targets 3 mm in front of the home coils (not on them: coincident markers z-fight, and
+# pyrender draws meshes in set order, which differs between processes)
+targets = np.repeat(art.coil_positions_at_m(art.home_qpos)[None], 40, axis=0) + [0.003, 0, 0]
 out, mode = sys.argv[2], sys.argv[1]
 kw = dict(size=(96, 72), fps=30.0, audio_path=None, views=("midsagittal", "three_quarter"),
           msaa_samples=0)

@@ -43,14 +43,20 @@ def add_arguments(parser) -> None:
                         metavar="N", help="2: a second (forked) process renders every other "
                         "video frame, for a machine with a free core (default 1)")
     parser.add_argument("--no-plots", action="store_true",
-                        help="skip coil_trajectories.png and activations.png")
+                        help="skip coil_trajectories.svg and activations.svg")
     parser.add_argument("--force", action="store_true", help="replace an existing DIR")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args) -> int:
+    import os
+    import sys
     from pathlib import Path
 
+    if args.no_video and not args.png_frames and "mujoco" not in sys.modules:
+        # nothing in this process renders: MuJoCo need not load its GL bindings (EGL and
+        # PyOpenGL, ~25 ms of a 2-s utterance's 0.4-s budget)
+        os.environ["MUJOCO_GL"] = "disable"
     from artic_sim.errors import DataError
     from artic_sim.pipeline import AnimateOptions, animate, parse_size, summary_text
     from artic_sim.resources import examples_dir
