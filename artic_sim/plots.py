@@ -355,7 +355,7 @@ def coil_trajectories_svg(times_s, ema_pred_cm, ema_sim_cm: Mapping[str, np.ndar
                        for x, s in zip(xt, x_labels))
             out.append(_text(x0 + pw / 2, bottom + 32, "time (s)", 10, cls="xlabel"))
         # y axis
-        y_ticks = nice_ticks(lo, hi, 3)
+        y_ticks = nice_ticks(lo, hi, 5)
         yt = [y0 + ph - (v - lo) * sy for v in y_ticks]
         d = "".join(f"M{_n(x0)},{_n(y)}h-{_n(TICK_LEN)}" for y in yt)
         out.append(f'<path class="yticks" d="{d}" stroke="#000000" stroke-width="0.8"/>')

@@ -164,7 +164,7 @@ def test_nan_breaks_lines_and_is_never_written(tmp_path):
     empty = np.full((len(times), 12), np.nan)
     root = ET.fromstring(plots.coil_trajectories_svg(times, empty, {}, empty))
     labels = [t.text for t in _panels(root)[0].findall("s:text[@class='ytick-label']", NS)]
-    assert labels == ["0.0", "0.5", "1.0"]
+    assert labels == ["0.00", "0.25", "0.50", "0.75", "1.00"]
 
 
 def test_long_input_is_decimated_with_its_extrema_kept(tmp_path):
