@@ -4,20 +4,21 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
 ``sim-animate`` run on the bundled example, each run a fresh process as a user starts it:
 
     no video            --no-video                     target >= 5 x real time (2 cores)
-    no video, no plots  --no-video --no-plots          (the same without the two PNG plots)
-    video 640x480       --size 640x480 --fps 30        target >= 1 x real time
+    no video, no plots  --no-video --no-plots          (the same without the two SVG plots)
+    video 640x480       --size 640x480 --fps 30        target >= 1 x real time (the video
+                        set up by a process forked before the fit: artic_sim.video_job)
     video, no AA        the same with --antialias 0
     video, 2 processes  the same with --render-processes 2 (a forked helper renders every
                         other frame)
     warm                no video and video 640x480, each the second run inside one process
                         (imports done, caches warm): the per-utterance work a long input
-                        or a server sees, per stage; with the plot worker kept between runs
-                        (keep_plot_worker, what a server sets) and, for no video, without
+                        or a server sees, per stage
     long input          the input repeated --long-copies times (default 15: 30.5 s), cold, with
                         and without video: where the fixed start-up costs stop dominating
-    imports             a fresh interpreter importing what a run's main process needs
-                        (mujoco, casadi ...; pyrender etc. for video), what the plot
-                        worker imports (matplotlib), and torch (which inference no longer
+    imports             a fresh interpreter importing what a no-video run's main process
+                        imported (read from sys.modules after such a run), pyrender as the
+                        forked video job imports it (SciPy hidden from trimesh) against a
+                        plain ``import pyrender``, and torch (which inference no longer
                         imports): the fixed start-up cost in the cold runs
 
 For each run the stage durations from its report.json are printed (their sum, "compute",
@@ -61,6 +62,9 @@ RUNS = {
     "video 640x480, 2 render processes": ["--size", "640x480", "--fps", "30",
                                           "--render-processes", "2"],
 }
+# the runs' environment: bytecode caching as on any machine (a shell that sets
+# PYTHONDONTWRITEBYTECODE would make every run recompile the package's modules)
+RUN_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 TARGETS = {"no video": 5.0, "no video, no plots": 5.0, "video 640x480": 1.0,
            "video 640x480, no AA": 1.0, "video 640x480, 2 render processes": 1.0}
 
@@ -73,7 +77,7 @@ def run_once(args_in: list, extra: list, model, work: Path) -> dict:
         cmd += ["--model", str(model)]
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=RUN_ENV)
     wall = time.perf_counter() - t0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
@@ -109,15 +113,11 @@ def render_baseline(run_dir: Path, size=(640, 480), n_frames: int = 30) -> tuple
     return out[0], out[1]
 
 
-# what the main process of a run imports (the plots' matplotlib is imported by the forked
-# plot worker, in parallel with the fit); torch is no longer among them (numpy inference)
-IMPORTS = {
-    # as listed by sys.modules after a --no-video --quiet run (2026-12-14): no scipy, no tqdm
-    "no video": ("artic_sim.cli", "artic_sim.pipeline", "artic_sim.render", "artic_sim.fit",
-                 "artic_sim.simulate", "artic_sim.features", "mujoco", "safetensors.numpy", "casadi",
-                 "OpenGL"),
-    "video (adds)": ("pyrender", "imageio_ffmpeg", "PIL.Image"),
-    "plot worker": ("matplotlib.figure", "matplotlib.backends.backend_agg"),
+# the video job's pyrender import (artic_sim.video_job) against a plain one
+PYRENDER_IMPORTS = {
+    "pyrender, as the video job imports it": (
+        "numpy", "mujoco", "from artic_sim.render import import_pyrender_without_scipy as f; f()"),
+    "pyrender, plain import": ("numpy", "mujoco", "import pyrender"),
     "torch (inference before numpy_networks)": ("torch",),
 }
 
@@ -127,28 +127,25 @@ def import_cost(modules) -> tuple[float, float]:
     def timed(code):
         ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, env=RUN_ENV)
         ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         return (time.perf_counter() - t0,
                 (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime))
 
     bare = timed("pass")
-    full = timed("; ".join(f"import {m}" for m in modules))
+    full = timed("; ".join(m if " " in m else f"import {m}" for m in modules))
     return full[0] - bare[0], full[1] - bare[1]
 
 
-def warm_run(args_in: list, model, work: Path, video: bool, keep: bool = True) -> dict:
+def warm_run(args_in: list, model, work: Path, video: bool) -> dict:
     """Two runs in one process, the second measured: imports done, models loaded once more
-    (the per-frame throughput a long input or a server would see). ``keep``: the plot
-    worker is kept between the runs (``AnimateOptions(keep_plot_worker=True)``, what a
-    server sets), else each run forks a new one (which imports matplotlib again)."""
+    (the per-frame throughput a long input or a server would see)."""
     from artic_sim.pipeline import AnimateOptions, animate
 
     audio = args_in[2] if len(args_in) > 2 else None
     opt = AnimateOptions(model_dir=None if model is None else Path(model), audio_path=audio,
-                         size=(640, 480), fps=30.0, progress=False, force=True, video=video,
-                         keep_plot_worker=keep)
-    out = work / ("warm_video" if video else "warm_no_video") / ("kept" if keep else "new")
+                         size=(640, 480), fps=30.0, progress=False, force=True, video=video)
+    out = work / ("warm_video" if video else "warm_no_video")
     animate(args_in[0], out, opt)
     c0 = time.process_time()
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -157,6 +154,19 @@ def warm_run(args_in: list, model, work: Path, video: bool, keep: bool = True) -
     rep["cpu_s"] = time.process_time() - c0 + (ru1.ru_utime - ru0.ru_utime) + (
         ru1.ru_stime - ru0.ru_stime)
     return rep
+
+
+def imported_by_a_run(args_in: list, work: Path) -> tuple:
+    """The top-level modules a fresh ``sim-animate --no-video`` process imported (beyond a
+    bare interpreter's), as ``sys.modules`` shows them at its end."""
+    code = ("import sys; before = set(sys.modules); from artic_sim.cli import sim_animate; "
+            "rc = sim_animate(sys.argv[1:]); "
+            "print(' '.join(sorted({m.split('.')[0] for m in set(sys.modules) - before "
+            "if not m.startswith('_')})))")
+    proc = subprocess.run([sys.executable, "-c", code, *args_in, "--no-video", "--quiet",
+                           "--out", str(work / "imports_run")], capture_output=True, text=True,
+                          check=True, env=RUN_ENV)
+    return tuple(proc.stdout.strip().splitlines()[-1].split())
 
 
 def main() -> int:
@@ -179,6 +189,10 @@ def main() -> int:
           f"{os.cpu_count()} CPUs visible")
     work = Path(tempfile.mkdtemp(prefix="bench_animate_"))
     try:
+        # untimed first runs: Python's bytecode and the fit's compiled C cached on disk, as
+        # after any first run on a machine (the compile takes ~20 s once per machine)
+        for extra in (RUNS["no video"], RUNS["video 640x480"]):
+            run_once(args_in, extra, args.model, work)
         best = {}
         for name, extra in RUNS.items():
             reps = [run_once(args_in, extra, args.model, work) for _ in range(args.repeats)]
@@ -192,25 +206,28 @@ def main() -> int:
                   f"CPU time {rep['cpu_s']:.2f} s = {speech_s / rep['cpu_s']:.2f} x real time)")
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
+            for job, sec in rep.get("background_s", {}).items():
+                print(f"    ({job} in the forked video process, overlapping the fit: {sec:.2f} s)")
         print("\nimports (a fresh interpreter each; a fixed cost of every cold run above):")
-        for what, modules in IMPORTS.items():
+        main_modules = imported_by_a_run(args_in, work)
+        imp_wall, imp_cpu = import_cost(main_modules)
+        print(f"    {'a no-video run, main process':<42}{imp_wall:6.2f} s wall {imp_cpu:6.2f} s CPU  "
+              f"({', '.join(main_modules)})")
+        for what, modules in PYRENDER_IMPORTS.items():
             imp_wall, imp_cpu = import_cost(modules)
-            print(f"    {what:<42}{imp_wall:6.2f} s wall {imp_cpu:6.2f} s CPU  "
-                  f"({', '.join(modules)})")
-        for video, keep in ((False, False), (False, True), (True, True)):
+            print(f"    {what:<42}{imp_wall:6.2f} s wall {imp_cpu:6.2f} s CPU")
+        for video in (False, True):
             name = "video 640x480" if video else "no video"
-            rep = warm_run(args_in, args.model, work, video, keep)
+            rep = warm_run(args_in, args.model, work, video)
             rtf = speech_s / rep["compute_s"]
-            how = "plot worker kept" if keep else "a new plot worker per run"
-            print(f"\nwarm {name} (second run in one process, {how}): {rtf:.2f} x real time "
+            print(f"\nwarm {name} (second run in one process): {rtf:.2f} x real time "
                   f"({rep['compute_s']:.2f} s; target >= {TARGETS[name]:g} x -> ratio "
                   f"{rtf / TARGETS[name]:.2f}; CPU time {rep['cpu_s']:.2f} s = "
-                  f"{speech_s / rep['cpu_s']:.2f} x real time"
-                  f"{', the kept worker not counted' if keep else ''})")
+                  f"{speech_s / rep['cpu_s']:.2f} x real time)")
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
             for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job} drawn in parallel (forked process): {sec:.2f} s busy)")
+                print(f"    ({job} in the forked video process, overlapping the fit: {sec:.2f} s)")
         if args.long_copies > 1:
             long_in = work / "long_features.npy"
             np.save(long_in, np.concatenate([np.load(args_in[0])] * args.long_copies))
