@@ -49,14 +49,24 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import importlib
     import os
     import sys
     from pathlib import Path
 
     if args.no_video and not args.png_frames and "mujoco" not in sys.modules:
-        # nothing in this process renders: MuJoCo need not load its GL bindings (EGL and
-        # PyOpenGL, ~25 ms of a 2-s utterance's 0.4-s budget)
+        # nothing in this process renders: MuJoCo is imported without its GL bindings (EGL
+        # and PyOpenGL, ~25 ms of a 2-s utterance's 0.4-s budget); the environment is
+        # restored at once, so child processes and later code see the user's setting
+        saved = os.environ.get("MUJOCO_GL")
         os.environ["MUJOCO_GL"] = "disable"
+        try:
+            importlib.import_module("mujoco")
+        finally:
+            if saved is None:
+                del os.environ["MUJOCO_GL"]
+            else:
+                os.environ["MUJOCO_GL"] = saved
     from artic_sim.errors import DataError
     from artic_sim.pipeline import AnimateOptions, animate, parse_size, summary_text
     from artic_sim.resources import examples_dir
