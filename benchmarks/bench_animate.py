@@ -122,6 +122,18 @@ PYRENDER_IMPORTS = {
 }
 
 
+def machine_speed_s() -> float:
+    """Seconds of a fixed single-thread CPU workload (pure Python and a small matmul): how
+    fast the machine is at the moment. Printed at the start and the end of the run, so
+    that figures from a machine slowed down by its neighbours can be told apart."""
+    t0 = time.perf_counter()
+    sum(i * i for i in range(2_000_000))
+    a = np.random.default_rng(0).standard_normal((256, 256))
+    for _ in range(30):
+        a = np.tanh(a @ a * 0.01)
+    return time.perf_counter() - t0
+
+
 def import_cost(modules) -> tuple[float, float]:
     """(wall s, CPU s) of a fresh interpreter importing ``modules`` (minus a bare start)."""
     def timed(code):
@@ -186,7 +198,8 @@ def main() -> int:
     n = len(np.load(args_in[0]))
     speech_s = n / 200.0
     print(f"input: {args_in[0]} ({n} frames, {speech_s:.2f} s of speech); "
-          f"{os.cpu_count()} CPUs visible")
+          f"{os.cpu_count()} CPUs visible; machine speed probe {machine_speed_s():.3f} s "
+          f"(a fixed single-thread workload; lower is faster)")
     work = Path(tempfile.mkdtemp(prefix="bench_animate_"))
     try:
         # untimed first runs: Python's bytecode and the fit's compiled C cached on disk, as
@@ -241,6 +254,7 @@ def main() -> int:
                       f"CPU time {rep['cpu_s']:.2f} s); "
                       + ", ".join(f"{k} {v:.2f} s" for k, v in rep["stage_s"].items() if v >= 0.05))
         ours, stock = render_baseline(Path(best["no video"]["out"]))
+        print(f"\nmachine speed probe at the end: {machine_speed_s():.3f} s")
         print(f"\nrendering 640x480 (two 320x480 views, 4x MSAA), CPU time per frame: "
               f"{ours * 1e3:.1f} ms vs stock pyrender shading {stock * 1e3:.1f} ms: "
               f"{stock / ours:.2f} x less; {1 / ours:.1f} frames per CPU second = "
