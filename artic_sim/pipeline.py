@@ -280,7 +280,8 @@ class AnimateOptions:
     png_frames: bool = False
     plots: bool = True  # coil_trajectories.svg and activations.svg
     msaa_samples: int = 4
-    render_processes: int = 1  # 2: a forked helper renders every other video frame
+    # 1, 2 (a forked helper renders every other video frame) or None: 2 on 2+ CPUs
+    render_processes: Optional[int] = None
     views: tuple = ("midsagittal", "three_quarter")
     force: bool = False
     progress: bool = True

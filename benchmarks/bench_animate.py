@@ -8,8 +8,8 @@ Figure: the real-time factor (seconds of speech per second of wall clock) of a c
     video 640x480       --size 640x480 --fps 30        target >= 1 x real time (the video
                         set up by a process forked before the fit: artic_sim.video_job)
     video, no AA        the same with --antialias 0
-    video, 2 processes  the same with --render-processes 2 (a forked helper renders every
-                        other frame)
+    video, 1 process    the same with --render-processes 1 (the default, 2 on 2+ CPUs, has
+                        a forked helper render every other frame)
     warm                no video and video 640x480, each the second run inside one process
                         (imports done, caches warm): the per-utterance work a long input
                         or a server sees, per stage
@@ -59,14 +59,14 @@ RUNS = {
     "no video, no plots": ["--no-video", "--no-plots"],
     "video 640x480": ["--size", "640x480", "--fps", "30"],
     "video 640x480, no AA": ["--size", "640x480", "--fps", "30", "--antialias", "0"],
-    "video 640x480, 2 render processes": ["--size", "640x480", "--fps", "30",
-                                          "--render-processes", "2"],
+    "video 640x480, 1 render process": ["--size", "640x480", "--fps", "30",
+                                        "--render-processes", "1"],
 }
 # the runs' environment: bytecode caching as on any machine (a shell that sets
 # PYTHONDONTWRITEBYTECODE would make every run recompile the package's modules)
 RUN_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 TARGETS = {"no video": 5.0, "no video, no plots": 5.0, "video 640x480": 1.0,
-           "video 640x480, no AA": 1.0, "video 640x480, 2 render processes": 1.0}
+           "video 640x480, no AA": 1.0, "video 640x480, 1 render process": 1.0}
 
 
 def run_once(args_in: list, extra: list, model, work: Path) -> dict:

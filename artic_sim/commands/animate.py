@@ -39,9 +39,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--antialias", type=int, default=4, choices=(0, 2, 4, 8),
                         metavar="SAMPLES", help="multisample anti-aliasing (default 4; 0 = off, "
                         "about 3x faster rendering on a CPU rasteriser)")
-    parser.add_argument("--render-processes", type=int, default=1, choices=(1, 2),
-                        metavar="N", help="2: a second (forked) process renders every other "
-                        "video frame, for a machine with a free core (default 1)")
+    parser.add_argument("--render-processes", type=int, default=None, choices=(1, 2),
+                        metavar="N", help="1 or 2 rendering processes (2: a second, forked "
+                        "process renders every other video frame; default: 2 on a machine "
+                        "with 2+ CPUs)")
     parser.add_argument("--no-plots", action="store_true",
                         help="skip coil_trajectories.svg and activations.svg")
     parser.add_argument("--force", action="store_true", help="replace an existing DIR")
@@ -100,7 +101,7 @@ def run(args) -> int:
         png_frames=bool(args.png_frames),
         plots=not getattr(args, "no_plots", False),
         msaa_samples=int(args.antialias),
-        render_processes=int(getattr(args, "render_processes", 1)),
+        render_processes=getattr(args, "render_processes", None),
         views=tuple(v.strip() for v in args.views.split(",") if v.strip()),
         force=bool(args.force),
         progress=not args.quiet,
