@@ -198,3 +198,28 @@ def _jaw_qpos_of(model, angle_rad):
     q[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                                           "jaw_rotation")]] = angle_rad
     return q
+
+
+def test_back_face_culling_leaves_the_image_as_double_sided_drawing():
+    """The closed meshes are drawn with their back faces culled (the cut-away ones
+    double-sided): on the full model, at the home posture and with the jaw open, that gives
+    the double-sided image but for isolated silhouette pixels (multisample coverage), no
+    hole: at most 0.05 % of the pixels differ, never two neighbours."""
+    from artic_sim.model import ArticulatorModel
+
+    art = ArticulatorModel.load()
+    with Renderer(art, 320, 480) as r:
+        q = art.home_qpos.copy()
+        frames = {}
+        for cull in (False, True):
+            r._gl._renderer.artic_cull_back_faces = cull
+            frames[cull] = [r.render_frame(q)]
+            q2 = q.copy()
+            q2[art.qpos_index("jaw_open")] = 0.25
+            frames[cull].append(r.render_frame(q2))
+    for a, b in zip(frames[False], frames[True]):
+        diff = np.abs(a.astype(int) - b).max(axis=-1) > 0
+        assert diff.mean() <= 5e-4, diff.sum()
+        vertical, horizontal = diff[1:, :] & diff[:-1, :], diff[:, 1:] & diff[:, :-1]
+        assert not vertical.any() and not horizontal.any(), (np.argwhere(vertical)[:5],
+                                                              np.argwhere(horizontal)[:5])
