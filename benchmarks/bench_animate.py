@@ -28,7 +28,7 @@ in the same run: rendering the same physics trajectory with pyrender's stock phy
 based shader and colour+depth read-back (what ``pyrender.OffscreenRenderer`` does by
 default) against this project's renderer, per video frame.
 
-    python3 benchmarks/bench_animate.py [--model DIR] [--repeats 1] [--input FEATURES.npy]
+    python3 benchmarks/bench_animate.py [--model DIR] [--repeats 3] [--input FEATURES.npy]
 
 ``--model`` is the inversion model folder (default: the bundled one).
 """
@@ -185,7 +185,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", help="inversion model folder (default: bundled)")
     ap.add_argument("--input", help="features .npy (default: the bundled example)")
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="cold runs per variant; the fastest is reported (as timeit does)")
     ap.add_argument("--long-copies", type=int, default=15,
                     help="also time cold runs on the input repeated this many times back to back "
                          "(a long utterance: the fixed start-up costs amortised); 0 skips them")
