@@ -140,6 +140,14 @@ def test_both_controls_video_with_audio(model_dir, inputs, tmp_path):
     assert rep["video"]["frames"] == info["n_frames"] and rep["stage_s"]["rendering"] > 0
     assert rep["controls"] == "both" and set(rep["analytic"]["coil_error_mm"]) == set(COILS)
     assert set(rep["simulation"]["coil_error_mm"]) == set(COILS)
+    # ``artic render`` of the run folder: the run's speech is muxed in again by default
+    from artic_sim.cli import main
+
+    again = tmp_path / "again.mp4"
+    assert main(["render", str(out), "--out", str(again), "--size", "64x48", "--fps", "10",
+                 "--antialias", "0"]) == 0
+    info = probe_video(again)
+    assert info["audio_codec"] == "aac" and info["size"] == (64, 48)
 
 
 def test_existing_output_needs_force(model_dir, inputs, tmp_path, capsys):

@@ -20,7 +20,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
     parser.add_argument("--size", metavar="WxH",
                         help="frame size (default: 480 x 480 per view and row)")
-    parser.add_argument("--audio", metavar="WAV", help="speech to mux into the video")
+    parser.add_argument("--audio", metavar="WAV", help="speech to mux into the video "
+                        "(default for a sim-animate folder: the run's audio, when it is there)")
     parser.add_argument("--png-frames", metavar="DIR", help="also write every frame as PNG")
     parser.add_argument("--antialias", type=int, default=4, choices=(0, 2, 4, 8),
                         metavar="SAMPLES", help="multisample anti-aliasing (default 4, 0 = off)")
@@ -70,6 +71,29 @@ def _qpos_rows(args, articulator):
     raise DataError("expected a sim-animate folder, a qpos .npy or 'home'", src)
 
 
+def _run_audio(source):
+    """The speech a sim-animate folder was made from (its report.json's "audio"), or None
+    (not a run folder, no audio, or the file is no longer there: a note says so)."""
+    import json
+    import sys
+    from pathlib import Path
+
+    report = Path(source) / "report.json"
+    if not report.is_file():
+        return None
+    try:
+        audio = json.loads(report.read_text()).get("audio")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not audio:
+        return None
+    if not Path(audio).is_file():
+        print(f"note: the run's audio {audio} is not there; the video has no sound",
+              file=sys.stderr)
+        return None
+    return Path(audio)
+
+
 def run(args) -> int:
     from artic_sim.errors import DataError
     from artic_sim.io.atomic import check_output
@@ -105,8 +129,9 @@ def run(args) -> int:
         return 0
     if out.suffix.lower() != ".mp4":
         raise DataError("the video is written as .mp4", out)
+    audio = args.audio if args.audio is not None else _run_audio(args.source)
     n_video = render_stage(articulator, rows, out, fps=args.fps, size=size,
-                           audio_path=args.audio, targets_m=targets, png_dir=args.png_frames,
+                           audio_path=audio, targets_m=targets, png_dir=args.png_frames,
                            views=views, msaa_samples=args.antialias)
     n = len(next(iter(rows.values())))
     print(f"wrote {out}: {n_video} frames at {args.fps:g} fps ({n / 200.0:.2f} s)")
