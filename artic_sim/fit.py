@@ -61,17 +61,27 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
-import casadi as ca
 import numpy as np
 
 from artic_sim.conventions import COILS
 from artic_sim.errors import DataError, FitError
-from artic_sim.kinematics import CompiledFunction
+from artic_sim.kinematics import CompiledFunction, ca
 from artic_sim.muscle_activation import MuscleActivation
 from artic_sim.statics import Statics
 
 XZ = (0, 2)  # midsagittal components of a model-frame position (x anterior, z superior)
 M_TO_MM = 1000.0
+def _casadi_version() -> str:
+    """CasADi's version (part of the compiled functions' cache key), from its package
+    metadata: reading ``casadi.__version__`` would load CasADi on a run that never uses it."""
+    import importlib.metadata
+    import sys
+
+    if "casadi.casadi" in sys.modules:  # loaded already
+        return ca.__version__
+    return importlib.metadata.version("casadi")
+
+
 # gcc flags of the compiled frame terms, compiled once per model and machine (cached by
 # source hash and CPU in ~/.cache/artic_sim). The balance (~12 evaluations per frame):
 # -O2 -march=native evaluates it in 8.3 us instead of 12.5 us at -O1 (-O2 alone 11.7 us),
@@ -344,7 +354,7 @@ class ActivationFitter:
         buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
         mujoco.mj_saveModel(m, None, buf)
         digest = hashlib.sha1(buf.tobytes())
-        digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, GEOMETRY_OPT_FLAG, ca.__version__)).encode())
+        digest.update(repr((self.coil_site_ids, self.frame_period_s, FRAME_OPT_FLAG, GEOMETRY_OPT_FLAG, _casadi_version())).encode())
         digest.update(_source_digest())
         return digest.hexdigest()[:20]
 

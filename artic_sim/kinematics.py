@@ -22,10 +22,32 @@ from __future__ import annotations
 
 from typing import Optional
 
-import casadi as ca
 import numpy as np
 
 from artic_sim.errors import ModelError
+
+
+def _casadi_on_first_use():
+    """The ``casadi`` module, loaded when an attribute is first used
+    (``importlib.util.LazyLoader``): a run whose compiled functions come from the on-disk
+    cache never builds a CasADi expression and so never pays CasADi's import (~15 ms of a
+    2-s utterance's 0.4-s budget). ``import casadi`` elsewhere gets this same module."""
+    import importlib.util
+    import sys
+
+    if "casadi" in sys.modules:
+        return sys.modules["casadi"]
+    spec = importlib.util.find_spec("casadi")
+    if spec is None or spec.loader is None:
+        return importlib.import_module("casadi")  # the ImportError a missing CasADi gives
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["casadi"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+ca = _casadi_on_first_use()
 
 # MuJoCo enum values (mjtJoint, mjtWrap), spelled here so this module needs mujoco only for types
 _JNT_SLIDE = 2

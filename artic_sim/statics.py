@@ -23,11 +23,10 @@ from __future__ import annotations
 
 from typing import Optional
 
-import casadi as ca
 import numpy as np
 
 from artic_sim.errors import ModelError
-from artic_sim.kinematics import CasadiKinematics
+from artic_sim.kinematics import CasadiKinematics, ca
 
 _MINVAL = 1e-15  # mjMINVAL
 _TRN_JOINT = 0

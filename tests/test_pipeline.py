@@ -228,7 +228,8 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     """``sim-animate --no-video`` with the bundled (BiGRU) model in a fresh interpreter:
     the outputs and plots are written, and the main process never imported torch, the
     training package, pyrender, trimesh, imageio-ffmpeg or matplotlib (the plots are SVG
-    written directly), nor tqdm (--quiet: no progress bars)."""
+    written directly), nor tqdm (--quiet: no progress bars), SciPy, or CasADi once the
+    fit's compiled functions are cached."""
     import subprocess
     import sys
 
@@ -236,12 +237,17 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
 
     np.save(tmp_path / "f.npy", np.load(examples_dir() / "example_features.npy")[:40])
     out = tmp_path / "run"
+    # casadi.casadi: CasADi itself, loaded only where the fit's compiled functions are not
+    # in the on-disk cache yet (the first run, untested here, fills it)
     code = ("import sys; from artic_sim.cli import sim_animate; rc = sim_animate(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'training', 'pyrender', 'trimesh', 'imageio_ffmpeg', "
-            "'matplotlib', 'tqdm') if m in sys.modules]; print('IMPORTED', bad); sys.exit(rc)")
-    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), "--out", str(out),
-                           "--no-video", "--quiet"], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr
+            "'matplotlib', 'tqdm', 'casadi.casadi', 'scipy') if m in sys.modules]; "
+            "print('IMPORTED', bad); sys.exit(rc)")
+    for run in ("first", "checked"):
+        proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), "--out",
+                               str(out), "--no-video", "--quiet", "--force"],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
     assert "IMPORTED []" in proc.stdout
     assert {"coil_trajectories.svg", "activations.svg", "ema_pred.npy"} <= {
         p.name for p in out.iterdir()}
