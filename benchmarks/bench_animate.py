@@ -170,11 +170,12 @@ def warm_run(args_in: list, model, work: Path, video: bool) -> dict:
 
 def imported_by_a_run(args_in: list, work: Path) -> tuple:
     """The top-level modules a fresh ``sim-animate --no-video`` process imported (beyond a
-    bare interpreter's), as ``sys.modules`` shows them at its end."""
+    bare interpreter's), as ``sys.modules`` shows them at its end (CasADi, registered to be
+    loaded on first use and never used on a cached run, is left out)."""
     code = ("import sys; before = set(sys.modules); from artic_sim.cli import sim_animate; "
             "rc = sim_animate(sys.argv[1:]); "
             "print(' '.join(sorted({m.split('.')[0] for m in set(sys.modules) - before "
-            "if not m.startswith('_')})))")
+            "if not m.startswith('_') and type(sys.modules[m]).__name__ != '_LazyModule'})))")
     proc = subprocess.run([sys.executable, "-c", code, *args_in, "--no-video", "--quiet",
                            "--out", str(work / "imports_run")], capture_output=True, text=True,
                           check=True, env=RUN_ENV)
