@@ -14,6 +14,7 @@ movements carry < 1 mJ) raises :class:`SimulationError` naming the frame.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -94,24 +95,26 @@ def substeps_per_frame(timestep_s: float, frame_rate_hz: float) -> int:
     return k
 
 
-def kinetic_energy_j(mj_model, data) -> float:
-    """0.5 qvel^T M(q) qvel, J (uses the mass matrix of the last forward pass)."""
+def kinetic_energy_j(mj_model, data, out: Optional[np.ndarray] = None) -> float:
+    """0.5 qvel^T M(q) qvel, J (uses the mass matrix of the last forward pass); ``out``
+    (nv,): a buffer for M qvel."""
     import mujoco
 
-    mv = np.zeros(mj_model.nv)
+    mv = np.zeros(mj_model.nv) if out is None else out
     mujoco.mj_mulM(mj_model, data, mv, data.qvel)
     return 0.5 * float(data.qvel @ mv)
 
 
-def _warning_summary(data) -> Optional[str]:
+def _warning_summary(data, stats: Optional[list] = None) -> Optional[str]:
+    """"NAME xN, ..." of the MuJoCo warnings raised so far, or None. ``stats``: the
+    ``data.warning[i]`` views, looked up once per run (they follow ``data``)."""
     import mujoco
 
-    hits = [
-        f"{mujoco.mjtWarning(i).name} x{int(data.warning[i].number)}"
-        for i in range(len(data.warning))
-        if data.warning[i].number > 0
-    ]
-    return ", ".join(hits) if hits else None
+    stats = [data.warning[i] for i in range(len(data.warning))] if stats is None else stats
+    if not any(w.number for w in stats):
+        return None
+    return ", ".join(f"{mujoco.mjtWarning(i).name} x{int(w.number)}"
+                     for i, w in enumerate(stats) if w.number > 0)
 
 
 def simulate(
@@ -169,6 +172,8 @@ def simulate(
     tendons = np.empty((T, m.ntendon))
     act = np.empty((T, m.na))
     deepest = 0.0
+    warnings = [data.warning[i] for i in range(len(data.warning))]  # views into data
+    mv = np.zeros(m.nv)
     for k in range(T):
         data.ctrl[:] = a[k]
         mujoco.mj_step(m, data, n_sub)
@@ -178,12 +183,13 @@ def simulate(
         mujoco.mj_kinematics(m, data)
         mujoco.mj_comPos(m, data)
         mujoco.mj_tendon(m, data)
-        warn = _warning_summary(data)
+        warn = _warning_summary(data, warnings)
         if warn is not None:
             raise SimulationError(f"MuJoCo warning at frame {k} (t = {k / frame_rate_hz:.3f} s): {warn}")
-        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)) and np.all(np.isfinite(data.act))):
+        # a NaN or inf anywhere in the state makes the sum non-finite (one check, not three)
+        if not math.isfinite(data.qpos.sum() + data.qvel.sum() + data.act.sum()):
             raise SimulationError(f"state became NaN/inf at frame {k} (t = {k / frame_rate_hz:.3f} s)")
-        ke = kinetic_energy_j(m, data)
+        ke = kinetic_energy_j(m, data, mv)
         if ke > max_kinetic_energy_j:
             raise SimulationError(
                 f"energy blow-up at frame {k} (t = {k / frame_rate_hz:.3f} s): kinetic energy {ke:.3g} J"

@@ -168,3 +168,38 @@ def test_vertices_follow_the_posture(model):
     posed = meshes.ArticulatorMeshes(model).posed_vertices_m(r.qpos[-1])
     for part, v in posed.items():
         assert np.allclose(r.vertices_m[part][-1], v)
+
+
+@pytest.mark.parametrize("field", ["qpos", "qvel", "act"])
+def test_a_non_finite_state_is_named_by_its_frame(model, monkeypatch, field):
+    """A NaN appearing in qpos, qvel or the muscle state after frame 3's step stops the
+    run with a SimulationError naming frame 3."""
+    import mujoco
+
+    real_step, calls = mujoco.mj_step, []
+
+    def step(m, d, nstep=1):
+        real_step(m, d, nstep)
+        calls.append(1)
+        if len(calls) == 4:
+            getattr(d, field)[0] = np.nan
+
+    monkeypatch.setattr(mujoco, "mj_step", step)
+    with pytest.raises(SimulationError, match=r"NaN/inf at frame 3 \(t = 0\.015 s\)"):
+        simulate(model, _smooth_activations(model.mj_model.nu, 10, 0))
+
+
+def test_a_mujoco_warning_is_named_with_its_count(model, monkeypatch):
+    import mujoco
+
+    real_step, calls = mujoco.mj_step, []
+
+    def step(m, d, nstep=1):
+        real_step(m, d, nstep)
+        calls.append(1)
+        if len(calls) == 2:
+            d.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number = 3
+
+    monkeypatch.setattr(mujoco, "mj_step", step)
+    with pytest.raises(SimulationError, match=r"MuJoCo warning at frame 1 .*mjWARN_BADQACC x3"):
+        simulate(model, _smooth_activations(model.mj_model.nu, 10, 0))
