@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from artic_sim.conventions import COILS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS
+from artic_sim.conventions import COILS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS, VIEWS
 from artic_sim.data.ema import read_ema_cm
 from artic_sim.errors import DataError, OutputError
 
@@ -375,8 +375,6 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         raise DataError(f"--controls must be one of {', '.join(CONTROLS)}, got {opt.controls!r}")
     if not (0 < opt.fps <= 240):
         raise DataError(f"--fps must be in (0, 240], got {opt.fps}")
-    from artic_sim.render import VIEWS
-
     bad_views = [v for v in opt.views if v not in VIEWS] or ([] if opt.views else ["(none)"])
     if bad_views:
         raise DataError(f"unknown view {bad_views[0]!r}; choose from {', '.join(VIEWS)}")

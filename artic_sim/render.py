@@ -28,12 +28,12 @@ from typing import Optional, Sequence  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from artic_sim.conventions import VIEWS  # noqa: E402,F401  (the view names, defined there)
 from artic_sim.errors import RenderError  # noqa: E402
 from artic_sim.meshes import ArticulatorMeshes, clip_halfspace  # noqa: E402
 # the MP4 writer, re-exported for "artic_sim.render: ... MP4 writer" (docs/interfaces.md)
 from artic_sim.video import VideoWriter, write_png, write_video  # noqa: E402,F401
 
-VIEWS: tuple[str, ...] = ("midsagittal", "three_quarter", "front", "side")
 DEFAULT_VIEWS: tuple[str, ...] = ("midsagittal", "three_quarter")
 
 # colours (linear RGBA) chosen so the parts are told apart at a glance
