@@ -241,7 +241,7 @@ def test_no_video_run_imports_no_torch_pyrender_or_matplotlib(tmp_path):
     # in the on-disk cache yet (the first run, untested here, fills it)
     code = ("import sys; from artic_sim.cli import sim_animate; rc = sim_animate(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'training', 'pyrender', 'trimesh', 'imageio_ffmpeg', "
-            "'matplotlib', 'tqdm', 'casadi.casadi', 'scipy') if m in sys.modules]; "
+            "'matplotlib', 'tqdm', 'casadi.casadi', 'scipy', 'artic_sim.render') if m in sys.modules]; "
             "print('IMPORTED', bad); sys.exit(rc)")
     for run in ("first", "checked"):
         proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), "--out",
