@@ -757,8 +757,10 @@ class ActivationFitter:
         residual = np.sqrt(np.sum((coil.reshape(self.n_coils, 2) - target.reshape(self.n_coils, 2)) ** 2, axis=1))
         return a, q, residual, iters, True
 
-    def fit(self, targets_m, initial_qpos=None, a_init=None) -> FitResult:
-        """Fit every frame of ``targets_m`` (T, n_coils, 3) m. ``initial_qpos`` (T, nq) or (nq,)."""
+    def fit(self, targets_m, initial_qpos=None, a_init=None, on_frame=None) -> FitResult:
+        """Fit every frame of ``targets_m`` (T, n_coils, 3) m. ``initial_qpos`` (T, nq) or (nq,).
+        ``on_frame(k, activations (M,), qpos (nq,))`` is called after each frame is fitted
+        (e.g. to simulate the frames while the fit goes on)."""
         targets = np.asarray(targets_m, dtype=float)
         if targets.ndim != 3 or targets.shape[1:] != (self.n_coils, 3) or targets.shape[0] == 0:
             raise DataError(f"targets must have shape (T > 0, {self.n_coils}, 3), got {targets.shape}")
@@ -804,6 +806,8 @@ class ActivationFitter:
             acts[k], qpos[k], resid[k], iters[k], success[k] = a, q, r, it, ok
             restart = not ok
             a_prev = a if ok else a_prev
+            if on_frame is not None:
+                on_frame(k, acts[k], qpos[k])
         unreachable = ~success | (resid.max(axis=1) > self.unreachable_mm)
         controls = self.activation.controls(acts, act_init=acts[0]) if self.nu else acts.copy()
         return FitResult(
@@ -1569,18 +1573,19 @@ def cached_fitter(model, **options) -> ActivationFitter:
     return entry[1]
 
 
-def fit_activations(model, targets_m, initial_qpos=None, **options) -> FitResult:
+def fit_activations(model, targets_m, initial_qpos=None, on_frame=None, **options) -> FitResult:
     """Fit ``targets_m`` (T, 6, 3) m with an ``ArticulatorModel`` (``.mj_model``, ``.coil_site_ids``).
 
     ``initial_qpos`` (T, nq): starting postures for the first frame and after failures
     (e.g. ``artic_sim.analytic.pose_analytic``); defaults to ``model.home_qpos``.
+    ``on_frame``: called after each frame (:meth:`ActivationFitter.fit`).
     ``options`` go to :class:`ActivationFitter` (``w_effort``, ``w_smooth``, ``solver``,
     ``gn_budget``, ...); the fitter comes from :func:`cached_fitter` (built once per process).
     """
     fitter = cached_fitter(model, **options)
     if initial_qpos is None and getattr(model, "home_qpos", None) is not None:
         initial_qpos = np.asarray(model.home_qpos, float)
-    result = fitter.fit(targets_m, initial_qpos=initial_qpos)
+    result = fitter.fit(targets_m, initial_qpos=initial_qpos, on_frame=on_frame)
     result.muscle_names = tuple(getattr(model, "muscle_names", ()))
     return result
 

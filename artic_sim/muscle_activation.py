@@ -250,6 +250,35 @@ class MuscleActivation:
         return u
 
 
+class ControlStream:
+    """The controls of :meth:`MuscleActivation.controls` one frame at a time, as the target
+    activations arrive: ``next(target)`` (M,) -> controls (M,), exactly (bit for bit) the
+    row that ``controls(targets, act_init)`` gives for that frame (tests/test_simulate_muscle_activation.py).
+
+    Each frame is solved from the previous target until the first frame whose target is
+    out of reach; from there on, from the activation actually reached."""
+
+    def __init__(self, activation: "MuscleActivation", act_init, tol: float = 1e-9):
+        self.activation = activation
+        self.tol = float(tol)
+        self._start = np.array(act_init, dtype=float).reshape(activation.n_muscles)
+        self._reached = None  # the activation reached, once a target was missed
+
+    def next(self, target) -> np.ndarray:
+        t = np.asarray(target, dtype=float).reshape(self.activation.n_muscles)
+        act = self.activation
+        if self._reached is None:
+            u = act.controls_from(self._start, t)
+            end = act.after_frame(self._start, u)
+            if np.abs(end - t).max() > self.tol:
+                self._reached = end
+            self._start = t
+            return u
+        u = act.controls_from(self._reached, t)
+        self._reached = act.after_frame(self._reached, u)
+        return u
+
+
 def muscle_controls(mj_model, activations, frame_rate_hz: float = FRAME_RATE_HZ, act_init=None) -> np.ndarray:
     """Controls (T, M) in [0, 1] whose MuJoCo activation dynamics end frame k at
     ``activations[k]`` (:meth:`MuscleActivation.controls`)."""

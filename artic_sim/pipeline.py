@@ -126,11 +126,13 @@ def analytic_stage(ema_cm: np.ndarray, articulator, calibration):
     return controls, qpos
 
 
-def fit_stage(articulator, targets_m: np.ndarray, initial_qpos: Optional[np.ndarray] = None):
-    """Muscle activations fitted to the targets (T, 6, 3) m: a ``FitResult``."""
+def fit_stage(articulator, targets_m: np.ndarray, initial_qpos: Optional[np.ndarray] = None,
+              on_frame=None):
+    """Muscle activations fitted to the targets (T, 6, 3) m: a ``FitResult``
+    (``on_frame(k, activations, qpos)`` after each frame: see ``fit_activations``)."""
     from artic_sim.fit import fit_activations
 
-    return fit_activations(articulator, targets_m, initial_qpos=initial_qpos)
+    return fit_activations(articulator, targets_m, initial_qpos=initial_qpos, on_frame=on_frame)
 
 
 def simulation_stage(articulator, activations: np.ndarray,
@@ -404,7 +406,8 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     except BaseException:
         _remove_empty(created)
         raise
-    job = None
+    job = beside = None
+    background: dict = {}  # seconds of work done by other processes, for the report
     try:
         if opt.video or opt.png_frames:
             # forked now: pyrender's import, the scene, the GL context, the shaders and the
@@ -426,14 +429,25 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
             controls_an, qpos_an = analytic_stage(ema_pred, articulator, calibration)
         fit = sim = None
         if opt.controls in ("physics", "both"):
+            if job is None and articulator.mj_model.nu:  # a free core: the simulation
+                # follows the fit frame by frame
+                from artic_sim.simulation_beside_fit import SimulationBesideFit
+
+                beside = SimulationBesideFit(articulator, len(targets_m))
             with timer.stage("fit"):
-                fit = fit_stage(articulator, targets_m, initial_qpos=qpos_an)
+                fit = fit_stage(articulator, targets_m, initial_qpos=qpos_an,
+                                on_frame=None if beside is None else beside.on_frame)
             with timer.stage("simulation"):
-                # the controls whose activation dynamics reproduce the fitted activations
-                # (FitResult.controls; the activations themselves for a fit without them)
-                controls = fit.activations if fit.controls is None else fit.controls
-                sim = simulation_stage(articulator, controls, qpos_init=fit.qpos[0],
-                                       act_init=fit.activations[0])
+                if beside is not None:  # what is left of it once the fit ends
+                    sim = beside.result()
+                    background["simulation beside the fit"] = beside.busy_s
+                else:
+                    # the controls whose activation dynamics reproduce the fitted
+                    # activations (FitResult.controls; the activations themselves for a
+                    # fit without them)
+                    controls = fit.activations if fit.controls is None else fit.controls
+                    sim = simulation_stage(articulator, controls, qpos_init=fit.qpos[0],
+                                           act_init=fit.activations[0])
         rows = {}
         if sim is not None:
             rows["physics"] = sim.qpos
@@ -455,17 +469,20 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
                 report["video"]["frames"] = render_video(job, articulator, rows, targets_m,
                                                          bar)
             if job.setup_s is not None:
-                report["background_s"] = {"video setup": job.setup_s}
+                background["video setup"] = job.setup_s
         with timer.stage("report"):
+            if background:
+                report["background_s"] = background
             report["outputs"] = _output_names(tmp)
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        if job is not None:  # it writes into tmp: let it stop before removing tmp
-            try:
-                job.cancel()
-            except BaseException:
-                pass
+        for worker in (beside, job):  # the job writes into tmp: let it stop first
+            if worker is not None:
+                try:
+                    worker.cancel()
+                except BaseException:
+                    pass
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise

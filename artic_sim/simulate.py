@@ -145,73 +145,108 @@ def simulate(
         DataError: bad activations / initial state / frame rate.
         SimulationError: NaN, a MuJoCo warning or an energy blow-up, naming the frame.
     """
-    import mujoco
+    a = check_activations(activations, model.mj_model.nu)
+    sim = Simulation(model, a.shape[0], frame_rate_hz, qpos_init, act_init, max_kinetic_energy_j)
+    for row in a:
+        sim.step(row)
+    return sim.result(with_vertices)
 
-    m = model.mj_model
-    a = check_activations(activations, m.nu)
-    n_sub = substeps_per_frame(m.opt.timestep, frame_rate_hz)
-    T = a.shape[0]
 
-    data = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, data, m.key("home").id)
-    if qpos_init is not None:
-        q0 = np.asarray(qpos_init, dtype=np.float64)
-        if q0.shape != (m.nq,) or not np.all(np.isfinite(q0)):
-            raise DataError(f"initial posture must be finite with shape ({m.nq},), got {q0.shape}")
-        data.qpos[:] = q0
-    if act_init is not None:
-        a0 = np.asarray(act_init, dtype=np.float64)
-        if a0.shape != (m.na,) or not np.all(np.isfinite(a0)):
-            raise DataError(f"initial activation must be finite with shape ({m.na},), got {a0.shape}")
-        data.act[:] = np.clip(a0, 0.0, 1.0)
-    data.qvel[:] = 0.0
-    mujoco.mj_forward(m, data)
+class Simulation:
+    """The frame-by-frame form of :func:`simulate` (which runs it over a whole array):
+    ``step(controls)`` integrates the next frame, ``result()`` gives the trajectories.
+    Stepping the rows of an array one by one gives :func:`simulate`'s result exactly, so a
+    caller can simulate frames as they are produced (``artic_sim.simulation_beside_fit``).
 
-    qpos = np.empty((T, m.nq))
-    coils = np.empty((T, model.coil_site_ids.size, 3))
-    tendons = np.empty((T, m.ntendon))
-    act = np.empty((T, m.na))
-    deepest = 0.0
-    warnings = [data.warning[i] for i in range(len(data.warning))]  # views into data
-    mv = np.zeros(m.nv)
-    for k in range(T):
-        data.ctrl[:] = a[k]
-        mujoco.mj_step(m, data, n_sub)
+    Args as :func:`simulate`; ``n_frames``: how many frames will be stepped."""
+
+    def __init__(self, model, n_frames: int, frame_rate_hz: float = FRAME_RATE_HZ,
+                 qpos_init: Optional[np.ndarray] = None, act_init: Optional[np.ndarray] = None,
+                 max_kinetic_energy_j: float = MAX_KINETIC_ENERGY_J):
+        import mujoco
+
+        self.model = model
+        self.mj_model = m = model.mj_model
+        self.frame_rate_hz = float(frame_rate_hz)
+        self.n_sub = substeps_per_frame(m.opt.timestep, frame_rate_hz)
+        self.max_kinetic_energy_j = float(max_kinetic_energy_j)
+        T = int(n_frames)
+        if T <= 0:
+            raise DataError(f"a simulation needs at least one frame, got {n_frames}")
+        self.data = data = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, data, m.key("home").id)
+        if qpos_init is not None:
+            q0 = np.asarray(qpos_init, dtype=np.float64)
+            if q0.shape != (m.nq,) or not np.all(np.isfinite(q0)):
+                raise DataError(f"initial posture must be finite with shape ({m.nq},), got {q0.shape}")
+            data.qpos[:] = q0
+        if act_init is not None:
+            a0 = np.asarray(act_init, dtype=np.float64)
+            if a0.shape != (m.na,) or not np.all(np.isfinite(a0)):
+                raise DataError(f"initial activation must be finite with shape ({m.na},), got {a0.shape}")
+            data.act[:] = np.clip(a0, 0.0, 1.0)
+        data.qvel[:] = 0.0
+        mujoco.mj_forward(m, data)
+        self.qpos = np.empty((T, m.nq))
+        self.coils = np.empty((T, model.coil_site_ids.size, 3))
+        self.tendons = np.empty((T, m.ntendon))
+        self.act = np.empty((T, m.na))
+        self.deepest = 0.0
+        self.k = 0  # frames stepped
+        self._warnings = [data.warning[i] for i in range(len(data.warning))]  # views into data
+        self._mv = np.zeros(m.nv)
+        self._mujoco = mujoco
+
+    def step(self, controls: np.ndarray) -> None:
+        """Hold ``controls`` (M,) in [0, 1] (float64, as :func:`check_activations` gives
+        them) for the next frame; SimulationError naming the frame if the state fails."""
+        mujoco, m, data, k = self._mujoco, self.mj_model, self.data, self.k
+        if k >= len(self.qpos):
+            raise DataError(f"all {len(self.qpos)} frames have been simulated")
+        rate = self.frame_rate_hz
+        data.ctrl[:] = controls
+        mujoco.mj_step(m, data, self.n_sub)
         if data.ncon:  # contacts of the frame's last step (penetration sampled at the frame rate)
-            deepest = max(deepest, -float(np.min(data.contact.dist[: data.ncon])))
+            self.deepest = max(self.deepest, -float(np.min(data.contact.dist[: data.ncon])))
         # mj_step leaves positions-dependent quantities one substep behind qpos: refresh them
         mujoco.mj_kinematics(m, data)
         mujoco.mj_comPos(m, data)
         mujoco.mj_tendon(m, data)
-        warn = _warning_summary(data, warnings)
+        warn = _warning_summary(data, self._warnings)
         if warn is not None:
-            raise SimulationError(f"MuJoCo warning at frame {k} (t = {k / frame_rate_hz:.3f} s): {warn}")
+            raise SimulationError(f"MuJoCo warning at frame {k} (t = {k / rate:.3f} s): {warn}")
         # a NaN or inf anywhere in the state makes the sum non-finite (one check, not three)
         if not math.isfinite(data.qpos.sum() + data.qvel.sum() + data.act.sum()):
-            raise SimulationError(f"state became NaN/inf at frame {k} (t = {k / frame_rate_hz:.3f} s)")
-        ke = kinetic_energy_j(m, data, mv)
-        if ke > max_kinetic_energy_j:
+            raise SimulationError(f"state became NaN/inf at frame {k} (t = {k / rate:.3f} s)")
+        ke = kinetic_energy_j(m, data, self._mv)
+        if ke > self.max_kinetic_energy_j:
             raise SimulationError(
-                f"energy blow-up at frame {k} (t = {k / frame_rate_hz:.3f} s): kinetic energy {ke:.3g} J"
-                f" > {max_kinetic_energy_j:g} J"
+                f"energy blow-up at frame {k} (t = {k / rate:.3f} s): kinetic energy {ke:.3g} J"
+                f" > {self.max_kinetic_energy_j:g} J"
             )
-        qpos[k] = data.qpos
-        coils[k] = data.site_xpos[model.coil_site_ids]
-        tendons[k] = data.ten_length
-        act[k] = data.act
-    vertices = None
-    if with_vertices:
-        from artic_sim.meshes import ArticulatorMeshes
+        self.qpos[k] = data.qpos
+        self.coils[k] = data.site_xpos[self.model.coil_site_ids]
+        self.tendons[k] = data.ten_length
+        self.act[k] = data.act
+        self.k = k + 1
 
-        vertices = ArticulatorMeshes(model).vertex_trajectories_m(qpos)
-    return SimulationResult(
-        times_s=np.arange(T) / float(frame_rate_hz),
-        qpos=qpos,
-        coil_positions_m=coils,
-        tendon_lengths_m=tendons,
-        muscle_activation=act,
-        frame_rate_hz=float(frame_rate_hz),
-        substeps=n_sub,
-        max_contact_penetration_m=max(0.0, deepest),
-        vertices_m=vertices,
-    )
+    def result(self, with_vertices: bool = False) -> SimulationResult:
+        """The trajectories of every frame (all ``n_frames`` must have been stepped)."""
+        if self.k != len(self.qpos):
+            raise DataError(f"{self.k} of {len(self.qpos)} frames simulated")
+        vertices = None
+        if with_vertices:
+            from artic_sim.meshes import ArticulatorMeshes
+
+            vertices = ArticulatorMeshes(self.model).vertex_trajectories_m(self.qpos)
+        return SimulationResult(
+            times_s=np.arange(self.k) / self.frame_rate_hz,
+            qpos=self.qpos,
+            coil_positions_m=self.coils,
+            tendon_lengths_m=self.tendons,
+            muscle_activation=self.act,
+            frame_rate_hz=self.frame_rate_hz,
+            substeps=self.n_sub,
+            max_contact_penetration_m=max(0.0, self.deepest),
+            vertices_m=vertices,
+        )

@@ -95,3 +95,23 @@ def test_compiled_frame_matches_numpy(chain):
     u_fast, u_plain = fast.controls_from(start, end), plain.controls_from(start, end)  # Newton vs bisection
     np.testing.assert_allclose(u_fast, u_plain, atol=1e-9)
     np.testing.assert_allclose(plain.after_frame(start, u_fast), plain.after_frame(start, u_plain), atol=1e-9)
+
+
+@pytest.mark.parametrize("unreachable", [False, True])
+def test_control_stream_gives_the_bulk_controls_bit_for_bit(chain, unreachable):
+    """ControlStream.next, frame by frame, equals MuscleActivation.controls on the whole
+    trajectory exactly, for a reachable one and for one with out-of-reach frames."""
+    from artic_sim.muscle_activation import ControlStream
+
+    dyn = MuscleActivation(chain, RATE_HZ)
+    t = np.arange(40) / RATE_HZ
+    target = np.clip(0.5 + 0.05 * np.sin(2 * np.pi * 1.5 * t[:, None] + np.arange(chain.nu)), 0, 1)
+    if unreachable:
+        target[10:14] = 0.95
+        target[9] = 0.05
+    bulk = dyn.controls(target, act_init=target[0])
+    stream = ControlStream(dyn, target[0])
+    streamed = np.array([stream.next(row) for row in target])
+    assert np.array_equal(streamed, bulk)
+    reached = _run_frames(chain, target[0], bulk, 5)
+    assert (np.abs(reached - target).max() > 1e-3) == unreachable  # both cases are exercised
