@@ -18,7 +18,7 @@ z superior, y to the speaker's left).
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import mujoco
