@@ -222,7 +222,7 @@ def main() -> int:
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
             for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job} in the forked video process, overlapping the fit: {sec:.2f} s)")
+                print(f"    ({job}: {sec:.2f} s of work in a forked process, beside the main one)")
         print("\nimports (a fresh interpreter each; a fixed cost of every cold run above):")
         main_modules = imported_by_a_run(args_in, work)
         imp_wall, imp_cpu = import_cost(main_modules)
@@ -242,7 +242,7 @@ def main() -> int:
             for stage, sec in rep["stage_s"].items():
                 print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
             for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job} in the forked video process, overlapping the fit: {sec:.2f} s)")
+                print(f"    ({job}: {sec:.2f} s of work in a forked process, beside the main one)")
         if args.long_copies > 1:
             long_in = work / "long_features.npy"
             np.save(long_in, np.concatenate([np.load(args_in[0])] * args.long_copies))
