@@ -869,11 +869,11 @@ class VideoFrames:
         self.width, self.height = int(width), int(height)
         self.views, self.msaa_samples = tuple(views), int(msaa_samples)
         self.shape = (self.height * len(self.labels), self.width * len(self.views), 3)
-        import multiprocessing as mp
+        from artic_sim.forked import can_fork
 
         if processes is None:
             processes = 2 if (os.cpu_count() or 1) > 1 else 1
-        if "fork" not in mp.get_all_start_methods() or gl_context_made():
+        if not can_fork() or gl_context_made():
             processes = 1
         self.processes = max(1, min(2, int(processes)))
         self._model = model
@@ -891,14 +891,9 @@ class VideoFrames:
             raise
 
     def _start_helper(self) -> None:
-        import multiprocessing as mp
+        from artic_sim.forked import fork_child
 
-        ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_frame_helper, args=(self, child, self._conn),
-                                 name="artic-render", daemon=True)
-        self._proc.start()
-        child.close()
+        self._proc, self._conn = fork_child(_frame_helper, (self,), "artic-render")
 
     def warm_up(self) -> None:
         """Render the home posture once (shaders compiled, buffers made, with as many
@@ -959,12 +954,10 @@ class VideoFrames:
 
     def close(self) -> None:
         """Stop the helper (if it is still rendering) and free the GL context."""
-        if self._proc is not None:
-            self._conn.close()
-            self._proc.join(timeout=0.5)
-            if self._proc.is_alive():  # blocked on a frame nobody reads: our own child
-                self._proc.terminate()
-                self._proc.join()
+        if self._proc is not None:  # (a helper blocked on a frame nobody reads is ended)
+            from artic_sim.forked import stop_child
+
+            stop_child(self._proc, self._conn, timeout_s=0.5)
             self._proc = None
         if self._renderer is not None:
             self._renderer.close()
@@ -991,10 +984,9 @@ def _frame_helper(frames: VideoFrames, conn, parent_end) -> None:
     """The forked rendering helper: builds and warms up its Renderer, waits for the rows
     (("rows", rows, targets)), then sends the odd frames, each as ("frame", bytes); on an
     error ("error", "one-line message") and stop."""
-    import signal
+    from artic_sim.forked import in_child
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    parent_end.close()
+    in_child(parent_end)
     try:
         with Renderer(frames._model, frames.width, frames.height, views=frames.views,
                       msaa_samples=frames.msaa_samples) as renderer:

@@ -37,8 +37,7 @@ class SimulationBesideFit:
 
     def __init__(self, articulator, n_frames: int, frame_rate_hz: float = FRAME_RATE_HZ,
                  fork: Optional[bool] = None, batch_frames: int = BATCH_FRAMES):
-        import multiprocessing as mp
-
+        from artic_sim.forked import can_fork
         from artic_sim.muscle_activation import MuscleActivation
 
         self.articulator = articulator
@@ -46,7 +45,7 @@ class SimulationBesideFit:
         self.frame_rate_hz = float(frame_rate_hz)
         self.batch_frames = max(1, int(batch_frames))
         self.activation = MuscleActivation(articulator.mj_model, self.frame_rate_hz)
-        self.fork = ("fork" in mp.get_all_start_methods()) if fork is None else bool(fork)
+        self.fork = can_fork() if fork is None else bool(fork)
         self.busy_s: Optional[float] = None
         self._pending: list = []  # fitted activations not sent yet
         self._all: list = []  # without a process: every frame's activations, for result()
@@ -72,14 +71,9 @@ class SimulationBesideFit:
             self._send()
 
     def _start_process(self) -> None:
-        import multiprocessing as mp
+        from artic_sim.forked import fork_child
 
-        ctx = mp.get_context("fork")
-        self._conn, child = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_simulate_batches, args=(self, child, self._conn),
-                                 name="artic-simulate", daemon=True)
-        self._proc.start()
-        child.close()
+        self._proc, self._conn = fork_child(_simulate_batches, (self,), "artic-simulate")
 
     def _send(self) -> None:
         rows, self._pending = np.array(self._pending), []
@@ -117,14 +111,11 @@ class SimulationBesideFit:
         return payload
 
     def _reap(self, timeout_s: float = 5.0) -> None:
-        if self._proc is None:
-            return
-        self._conn.close()
-        self._proc.join(timeout=timeout_s)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join()
-        self._proc = None
+        from artic_sim.forked import stop_child
+
+        if self._proc is not None:
+            stop_child(self._proc, self._conn, timeout_s)
+            self._proc = None
 
     def cancel(self) -> None:
         """Stop the simulating process (the fit failed or was interrupted)."""
@@ -155,12 +146,10 @@ def _simulate_batches(beside: SimulationBesideFit, conn, parent_end) -> None:
     """The forked process: simulate every batch of fitted activations as it arrives; at
     None send ("ok", SimulationResult, busy s), or ("error", message, busy s) after the
     first failure (the later batches are still read, so the fit never waits on a full pipe)."""
-    import signal
-
     from artic_sim.errors import ArticError
+    from artic_sim.forked import in_child
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    parent_end.close()
+    in_child(parent_end)
     busy = 0.0
     error = None
     try:

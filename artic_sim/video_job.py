@@ -113,8 +113,7 @@ class VideoJob:
     it. ``setup_s`` is how long the job's set-up took (None when it ran in this process)."""
 
     def __init__(self, articulator, spec: VideoSpec, fork: Optional[bool] = None):
-        import multiprocessing as mp
-
+        from artic_sim.forked import can_fork
         from artic_sim.render import gl_context_made
 
         self.spec = spec
@@ -122,14 +121,11 @@ class VideoJob:
         self._proc = self._conn = None
         self.setup_s: Optional[float] = None
         if fork is None:
-            fork = "fork" in mp.get_all_start_methods() and not gl_context_made()
-        if fork:
-            ctx = mp.get_context("fork")
-            self._conn, child = ctx.Pipe(duplex=True)
-            self._proc = ctx.Process(target=_job_main, args=(self, child, self._conn),
-                                     name="artic-video", daemon=False)
-            self._proc.start()
-            child.close()
+            fork = can_fork() and not gl_context_made()
+        if fork:  # not a daemon: the job forks a rendering helper of its own
+            from artic_sim.forked import fork_child
+
+            self._proc, self._conn = fork_child(_job_main, (self,), "artic-video", daemon=False)
 
     @property
     def forked(self) -> bool:
@@ -169,14 +165,11 @@ class VideoJob:
                 raise RenderError(payload[0])
 
     def _reap(self, timeout_s: float = 5.0) -> None:
-        if self._proc is None:
-            return
-        self._conn.close()
-        self._proc.join(timeout=timeout_s)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join()
-        self._proc = None
+        from artic_sim.forked import stop_child
+
+        if self._proc is not None:
+            stop_child(self._proc, self._conn, timeout_s)
+            self._proc = None
 
     def cancel(self) -> None:
         """Stop the job (it aborts the encoder and deletes its temporary MP4) and wait."""
@@ -187,10 +180,9 @@ def _job_main(job: VideoJob, conn, parent_end) -> None:
     """The forked video process: set up, say ("ready", seconds), wait for ("render", rows,
     targets), send ("frame", j) per frame and ("done", n); on an error ("error", message).
     EOF on the pipe (the run failed or was cancelled) aborts the video."""
-    import signal
+    from artic_sim.forked import in_child
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    parent_end.close()
+    in_child(parent_end)
     frames = writer = None
     try:
         t0 = time.perf_counter()
