@@ -74,6 +74,12 @@ def import_pyrender_without_scipy():
         sys.modules["scipy"] = None  # "import scipy..." raises ImportError meanwhile
     try:
         import pyrender
+    except ImportError:  # a pyrender or trimesh that needs SciPy after all: the plain import
+        for name in [m for m in sys.modules if m.split(".")[0] in ("pyrender", "trimesh")]:
+            del sys.modules[name]
+        if sys.modules.get("scipy", 0) is None:
+            del sys.modules["scipy"]
+        import pyrender
     finally:
         if hide and sys.modules.get("scipy", 0) is None:
             del sys.modules["scipy"]

@@ -115,3 +115,32 @@ def test_failing_job_fails_the_run_with_its_message(tmp_path):
 def test_cancelled_job_stops_and_leaves_nothing(tmp_path):
     out = _run("cancelled", tmp_path)
     assert "ALIVE" not in out and "LEFT []" in out, out
+
+
+def test_pyrender_import_falls_back_where_scipy_is_needed():
+    """import_pyrender_without_scipy: where trimesh (or pyrender) cannot load without SciPy,
+    the plain import is made instead (here a trimesh that insists on it)."""
+    code = r"""
+import importlib.abc, sys
+class NeedsScipy(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name == "trimesh" and sys.modules.get("scipy", 0) is None:
+            raise ImportError("this trimesh needs scipy (test)")
+        return None
+sys.meta_path.insert(0, NeedsScipy())
+from artic_sim.render import import_pyrender_without_scipy
+pr = import_pyrender_without_scipy()
+print("OK", pr.__name__, "scipy" in sys.modules and sys.modules["scipy"] is not None)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "OK pyrender True" in proc.stdout
+
+
+def test_pyrender_import_hides_scipy_and_restores_it():
+    code = ("import sys; from artic_sim.render import import_pyrender_without_scipy as f; f(); "
+            "import trimesh; print('OK', 'scipy' in sys.modules, type(trimesh.base.cKDTree).__name__); "
+            "import scipy.spatial; print('SCIPY', scipy.spatial.cKDTree.__name__)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "OK False ExceptionWrapper" in proc.stdout and "SCIPY cKDTree" in proc.stdout
