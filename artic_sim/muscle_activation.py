@@ -242,11 +242,10 @@ class MuscleActivation:
         missed = np.abs(self.after_frame(starts, u) - target).max(axis=1) > tol
         if not missed.any():
             return u
-        k0 = int(np.argmax(missed))
-        a = self.after_frame(starts[k0], u[k0])
-        for k in range(k0 + 1, target.shape[0]):
-            u[k] = self.controls_from(a, target[k])
-            a = self.after_frame(a, u[k])
+        k0 = int(np.argmax(missed))  # from here on, one frame after another
+        stream = ControlStream(self, starts[k0], tol)
+        for k in range(k0, target.shape[0]):
+            u[k] = stream.next(target[k])
         return u
 
 
