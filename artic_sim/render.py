@@ -183,13 +183,18 @@ def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(norm, 1e-20)
 
 
+def _unit_face_normals(tri: np.ndarray) -> np.ndarray:
+    """Unit normals (F, 3) of triangles (F, 3, 3), by the right-hand rule."""
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+
+
 def corner_angle_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit vertex normals (V, 3): the unit face normals summed with each face's corner
     angle at the vertex as weight (trimesh's ``vertex_normals``, without its SciPy sparse
     matrix)."""
     tri = np.asarray(verts, dtype=np.float64)[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    fn = _unit_face_normals(tri)
     n = np.zeros((len(verts), 3))
     for j in range(3):
         a = tri[:, (j + 1) % 3] - tri[:, j]
@@ -214,10 +219,9 @@ def _static_mesh(pyrender, verts: np.ndarray, faces: np.ndarray, material, smoot
                                   indices=faces.astype(np.uint32), material=material)
     else:
         tri = verts[faces]
-        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
         prim = pyrender.Primitive(positions=tri.reshape(-1, 3).astype(np.float32),
-                                  normals=np.repeat(fn, 3, axis=0).astype(np.float32),
+                                  normals=np.repeat(_unit_face_normals(tri), 3,
+                                                    axis=0).astype(np.float32),
                                   material=material)
     return pyrender.Mesh([prim])
 
