@@ -477,7 +477,7 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        for worker in (beside, job):  # the job writes into tmp: let it stop first
+        for worker in (beside, job):  # stopped before tmp goes (the job writes into it)
             if worker is not None:
                 try:
                     worker.cancel()

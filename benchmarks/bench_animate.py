@@ -122,6 +122,14 @@ PYRENDER_IMPORTS = {
 }
 
 
+def print_stages(rep: dict, speech_s: float) -> None:
+    """A run's stage durations (and factors of real time) and its background work."""
+    for stage, sec in rep["stage_s"].items():
+        print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
+    for job, sec in rep.get("background_s", {}).items():
+        print(f"    ({job}: {sec:.2f} s of work in a forked process, beside the main one)")
+
+
 def machine_speed_s() -> float:
     """Seconds of a fixed single-thread CPU workload (pure Python and a small matmul): how
     fast the machine is at the moment. Printed at the start and the end of the run, so
@@ -219,10 +227,7 @@ def main() -> int:
                   f" stages {rep['compute_s']:.2f} s = {comp_rtf:.2f} x); target >= "
                   f"{TARGETS[name]:g} x -> ratio to target {wall_rtf / TARGETS[name]:.2f}; "
                   f"CPU time {rep['cpu_s']:.2f} s = {speech_s / rep['cpu_s']:.2f} x real time)")
-            for stage, sec in rep["stage_s"].items():
-                print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
-            for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job}: {sec:.2f} s of work in a forked process, beside the main one)")
+            print_stages(rep, speech_s)
         print("\nimports (a fresh interpreter each; a fixed cost of every cold run above):")
         main_modules = imported_by_a_run(args_in, work)
         imp_wall, imp_cpu = import_cost(main_modules)
@@ -239,10 +244,7 @@ def main() -> int:
                   f"({rep['compute_s']:.2f} s; target >= {TARGETS[name]:g} x -> ratio "
                   f"{rtf / TARGETS[name]:.2f}; CPU time {rep['cpu_s']:.2f} s = "
                   f"{speech_s / rep['cpu_s']:.2f} x real time)")
-            for stage, sec in rep["stage_s"].items():
-                print(f"    {stage:<12}{sec:8.2f} s   {speech_s / max(sec, 1e-9):9.1f} x")
-            for job, sec in rep.get("background_s", {}).items():
-                print(f"    ({job}: {sec:.2f} s of work in a forked process, beside the main one)")
+            print_stages(rep, speech_s)
         if args.long_copies > 1:
             long_in = work / "long_features.npy"
             np.save(long_in, np.concatenate([np.load(args_in[0])] * args.long_copies))
