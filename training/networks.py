@@ -16,7 +16,12 @@ Every network maps normalised acoustic input to normalised 36-dim targets
 - ``TCN`` (kind "tcn"): the same convolutional front end, then residual blocks of dilated
   1-D convolutions (h + ReLU(conv_d(h)), non-causal, dilations doubling) and the same
   ``stride`` frames per step output; no recurrence, so it trains several times faster than a
-  GRU on a CPU.
+  GRU on a CPU. With ``causal`` (architecture keys ``causal``, ``lookahead_frames`` L) every
+  convolution is left-padded (k - 1) d, so the core's frame t depends on inputs 0..t only,
+  and the output is that core delayed by L frames: the input gets L zero frames (the
+  normalised mean) appended and output frame t is the core's frame t + L, so frame t sees
+  inputs up to t + L and no further (with stride 2 the second frame of a step sees only its
+  step's inputs: up to t + L - 1 for odd t + L) (the streaming model, ``artic_sim.stream``).
 - ``Linear`` (kind "linear"): the linear-regression baseline on the same windows.
 
 Shapes: MLP/Linear take (N, window_frames * D) -> (N, 36); BiGRU and ConvBiGRU take
@@ -108,16 +113,24 @@ class BiGRU(nn.Module):
 
 
 def _add_front_end(net: nn.Module, n_inputs: int, conv_channels: int, conv_kernel: int,
-                   conv_strides: list[int]) -> int:
+                   conv_strides: list[int], causal: bool = False) -> int:
     """The conv front end of :class:`ConvBiGRU` and :class:`TCN` on ``net`` (``strides``,
     ``stride``, ``convs``: the state_dict names the numpy forward pass reads); returns its
-    output width."""
+    output width. ``causal``: no built-in padding (the causal forward left-pads itself)."""
     net.strides = [int(s) for s in conv_strides]
     net.stride = int(np.prod(net.strides)) if net.strides else 1
     widths = [n_inputs] + [conv_channels] * len(net.strides)
-    net.convs = nn.ModuleList(nn.Conv1d(a, b, conv_kernel, stride=s, padding=conv_kernel // 2)
+    pad = 0 if causal else conv_kernel // 2
+    net.convs = nn.ModuleList(nn.Conv1d(a, b, conv_kernel, stride=s, padding=pad)
                               for a, b, s in zip(widths[:-1], widths[1:], net.strides))
     return widths[-1]
+
+
+def _causal_conv(conv: nn.Conv1d, h: torch.Tensor) -> torch.Tensor:
+    """conv on h (B, C, T) left-padded with dilation (k - 1) zeros: output step j sees
+    inputs up to j * stride (ceil(T / stride) steps)."""
+    left = conv.dilation[0] * (conv.kernel_size[0] - 1)
+    return conv(nn.functional.pad(h, (left, 0)))
 
 
 def _front_end_forward(net: nn.Module, x: torch.Tensor, lengths: torch.Tensor | None):
@@ -170,18 +183,38 @@ class ConvBiGRU(nn.Module):
 
 class TCN(nn.Module):
     """Conv front end (as :class:`ConvBiGRU`) -> residual dilated convolutions -> linear to
-    ``stride`` x n_outputs per step. Padded batches are masked after every convolution."""
+    ``stride`` x n_outputs per step. Padded batches are masked after every convolution.
+
+    ``causal``: left-padded convolutions and the output delayed by ``lookahead_frames`` (see
+    the module docstring); no masking is needed then, since a sequence's zero padding in a
+    batch is exactly the zero frames appended to it alone, and later frames never reach
+    earlier outputs."""
 
     def __init__(self, n_inputs: int, conv_channels: int, conv_kernel: int, conv_strides: list[int],
-                 dilations: list[int], block_kernel: int = 3, n_outputs: int = N_TARGET):
+                 dilations: list[int], block_kernel: int = 3, n_outputs: int = N_TARGET,
+                 causal: bool = False, lookahead_frames: int = 0):
         super().__init__()
-        width = _add_front_end(self, n_inputs, conv_channels, conv_kernel, conv_strides)
-        self.blocks = nn.ModuleList(nn.Conv1d(width, width, block_kernel, dilation=int(d),
-                                              padding=int(d) * (block_kernel // 2)) for d in dilations)
+        self.causal, self.lookahead_frames = bool(causal), int(lookahead_frames)
+        width = _add_front_end(self, n_inputs, conv_channels, conv_kernel, conv_strides, self.causal)
+        pad = (lambda d: 0) if self.causal else (lambda d: int(d) * (block_kernel // 2))
+        self.blocks = nn.ModuleList(nn.Conv1d(width, width, block_kernel, dilation=int(d), padding=pad(d))
+                                    for d in dilations)
         self.output_layer = nn.Linear(width, self.stride * n_outputs)
         self.n_outputs = n_outputs
 
+    def _causal_forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, t, _ = x.shape
+        h = nn.functional.pad(x.transpose(1, 2), (0, self.lookahead_frames))
+        for conv in self.convs:
+            h = torch.relu(_causal_conv(conv, h))
+        for block in self.blocks:
+            h = h + torch.relu(_causal_conv(block, h))
+        y = self.output_layer(h.transpose(1, 2)).reshape(b, -1, self.n_outputs)
+        return y[:, self.lookahead_frames : self.lookahead_frames + t]
+
     def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        if self.causal:
+            return self._causal_forward(x)
         b, t, _ = x.shape
         h, _, mask = _front_end_forward(self, x, lengths)
         for block in self.blocks:
@@ -206,8 +239,10 @@ class Linear(nn.Module):
 def architecture(kind: str, window_frames: int, hidden: list[int] | None = None,
                  hidden_size: int = 128, num_layers: int = 2, n_features: int = N_FEATURES,
                  conv_channels: int = 128, conv_kernel: int = 5, conv_strides: list[int] | None = None,
-                 tcn_dilations: list[int] | None = None, tcn_kernel: int = 3) -> dict:
-    """The JSON-ready architecture dict of a network kind (n_features: the input width)."""
+                 tcn_dilations: list[int] | None = None, tcn_kernel: int = 3, causal: bool = False,
+                 lookahead_frames: int = 0) -> dict:
+    """The JSON-ready architecture dict of a network kind (n_features: the input width;
+    ``causal`` and ``lookahead_frames`` for the TCN only, recorded only when causal)."""
     if kind not in KINDS:
         raise ValueError(f"unknown network kind {kind!r} (expected one of {', '.join(KINDS)})")
     arch = {"kind": kind, "window_frames": int(window_frames), "n_features": int(n_features),
@@ -230,6 +265,12 @@ def architecture(kind: str, window_frames: int, hidden: list[int] | None = None,
                 raise ValueError(f"tcn needs an odd block kernel, a front end and dilations >= 1, got "
                                  f"{tcn_kernel}, {strides}, {dil}")
             arch.update(tcn_dilations=dil, tcn_kernel=int(tcn_kernel))
+            if causal:
+                if int(lookahead_frames) < 0:
+                    raise ValueError(f"lookahead_frames must be >= 0, got {lookahead_frames}")
+                arch.update(causal=True, lookahead_frames=int(lookahead_frames))
+    if causal and kind != "tcn":
+        raise ValueError(f"causal is a tcn option, not one of {kind!r}")
     return arch
 
 
@@ -247,7 +288,8 @@ def build_network(arch: dict) -> nn.Module:
                          int(arch["num_layers"]), n_out)
     if kind == "tcn":
         return TCN(n_in, int(arch["conv_channels"]), int(arch["conv_kernel"]), [int(x) for x in arch["conv_strides"]],
-                   [int(d) for d in arch["tcn_dilations"]], int(arch["tcn_kernel"]), n_out)
+                   [int(d) for d in arch["tcn_dilations"]], int(arch["tcn_kernel"]), n_out,
+                   bool(arch.get("causal", False)), int(arch.get("lookahead_frames", 0)))
     if kind == "linear":
         return Linear(n_in, n_out)
     raise ValueError(f"unknown network kind {kind!r}")

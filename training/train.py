@@ -66,6 +66,7 @@ DEFAULTS: dict = {
     "feature_cache": None,
     "conv_channels": 128, "conv_kernel": 5, "conv_strides": [1, 2],   # conv_bigru / tcn front end
     "tcn_dilations": [1, 2, 4, 8, 16, 1, 2, 4, 8, 16], "tcn_kernel": 3,
+    "causal": False, "lookahead_frames": 0,   # tcn: left-padded convolutions, output delayed (streaming)
 }
 
 SEQUENCE_DEFAULTS = {"optimizer": "adam", "learning_rate": 0.002, "lr_decay": 0.98, "batch_size": 8,
@@ -460,7 +461,8 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     arch = networks.architecture(cfg["kind"], window, cfg.get("hidden"), cfg.get("hidden_size", 128),
                                  cfg.get("num_layers", 2), spec.width, cfg.get("conv_channels", 128),
                                  cfg.get("conv_kernel", 5), cfg.get("conv_strides"), cfg.get("tcn_dilations"),
-                                 cfg.get("tcn_kernel", 3))
+                                 cfg.get("tcn_kernel", 3), bool(cfg.get("causal", False)),
+                                 int(cfg.get("lookahead_frames") or 0))
     net = networks.build_network(arch)
     if cfg["kind"] in ("dnn", "ann"):
         networks.init_random(net, torch.Generator().manual_seed(int(cfg["seed"]) + 2), cfg.get("init", "xavier"))

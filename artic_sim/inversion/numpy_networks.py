@@ -14,6 +14,9 @@ from the same ``model.safetensors`` state (the torch ``state_dict`` names and sh
   ``stride`` frames per step, cropped to T; (T, n_inputs) -> (T, 36).
 - kind "tcn" (``TCN``): the same front end, residual blocks h + ReLU(conv_d(h)) of dilated
   convolutions (zero padding d (k // 2)), the same output layer; (T, n_inputs) -> (T, 36).
+  A causal TCN (architecture ``causal``, ``lookahead_frames`` L) left-pads every convolution
+  by d (k - 1) zeros and reads its input with L zero frames appended, output frame t being
+  the core's frame t + L (``artic_sim.stream`` runs the same network frame by frame).
 
 Computed in float32 like torch (float64 would cost 3x per GRU step): the outputs agree
 with the torch forward to float32 rounding, ~1e-6 cm on the bundled models
@@ -185,13 +188,16 @@ class NumpyBiGRU:
     __call__ = forward
 
 
-def conv1d(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, stride: int = 1, dilation: int = 1) -> np.ndarray:
+def conv1d(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, stride: int = 1, dilation: int = 1,
+           causal: bool = False) -> np.ndarray:
     """torch.nn.Conv1d with padding dilation (k // 2) on one sequence: x (T, C_in), weight
     (C_out, C_in, k) -> (ceil(T / stride) for odd k, C_out): the sum over taps j of
-    x[t stride + (j - k // 2) dilation] @ weight[:, :, j].T (zero outside the sequence)."""
+    x[t stride + (j - k // 2) dilation] @ weight[:, :, j].T (zero outside the sequence).
+    ``causal``: left padding dilation (k - 1) only, taps x[t stride + (j - k + 1) dilation]
+    (ceil(T / stride) outputs for any k)."""
     k = weight.shape[2]
     pad = dilation * (k // 2)
-    xp = np.pad(x, ((pad, pad), (0, 0)))
+    xp = np.pad(x, ((dilation * (k - 1), 0) if causal else (pad, pad), (0, 0)))
     n_out = (len(x) - 1) // stride + 1
     last = (n_out - 1) * stride + 1
     y = np.zeros((n_out, weight.shape[0]), dtype=DTYPE)
@@ -229,11 +235,14 @@ class NumpyConvBiGRU:
 
 class NumpyTCN:
     """Conv front end (ReLU), residual dilated blocks h + ReLU(conv_d(h)), ``stride`` output
-    frames per step, cropped to T. ``forward(x (T, n_inputs)) -> (T, n_outputs)``."""
+    frames per step, cropped to T. ``forward(x (T, n_inputs)) -> (T, n_outputs)``.
+    ``causal``: left-padded convolutions, output delayed by ``lookahead_frames``."""
 
-    def __init__(self, state: Mapping, strides: list[int], dilations: list[int]):
+    def __init__(self, state: Mapping, strides: list[int], dilations: list[int], causal: bool = False,
+                 lookahead_frames: int = 0):
         self.strides = [int(s) for s in strides]
         self.dilations = [int(d) for d in dilations]
+        self.causal, self.lookahead_frames = bool(causal), int(lookahead_frames) if causal else 0
         self.convs = [(_f64(state, f"convs.{i}.weight"), _f64(state, f"convs.{i}.bias")) for i in range(len(self.strides))]
         self.blocks = [(_f64(state, f"blocks.{i}.weight"), _f64(state, f"blocks.{i}.bias")) for i in range(len(self.dilations))]
         self.out_weight_t = _f64(state, "output_layer.weight").T.copy()
@@ -247,13 +256,16 @@ class NumpyTCN:
         n_t = len(h)
         if n_t == 0:
             return np.zeros((0, self.n_out))
+        la = self.lookahead_frames
+        if la:
+            h = np.concatenate([h, np.zeros((la, h.shape[1]), dtype=DTYPE)])
         for (w, b), s in zip(self.convs, self.strides):
-            h = np.maximum(conv1d(h, w, b, s), 0.0)
+            h = np.maximum(conv1d(h, w, b, s, causal=self.causal), 0.0)
         for (w, b), d in zip(self.blocks, self.dilations):
-            h = h + np.maximum(conv1d(h, w, b, 1, d), 0.0)
+            h = h + np.maximum(conv1d(h, w, b, 1, d, causal=self.causal), 0.0)
         y = h @ self.out_weight_t
         y += self.out_bias
-        return y.reshape(-1, self.n_out)[:n_t]
+        return y.reshape(-1, self.n_out)[la : la + n_t]
 
     __call__ = forward
 
@@ -271,5 +283,6 @@ def build_numpy_network(arch: Mapping, state: Mapping):
     if kind == "conv_bigru":
         return NumpyConvBiGRU(state, arch["conv_strides"], int(arch["hidden_size"]), int(arch["num_layers"]))
     if kind == "tcn":
-        return NumpyTCN(state, arch["conv_strides"], arch["tcn_dilations"])
+        return NumpyTCN(state, arch["conv_strides"], arch["tcn_dilations"], bool(arch.get("causal", False)),
+                        int(arch.get("lookahead_frames", 0)))
     raise ValueError(f"unknown network kind {kind!r}")
