@@ -35,11 +35,14 @@ class SimulationBesideFit:
     (``artic_sim.run.workers``; None: the default). ``busy_s``: the worker's time."""
 
     def __init__(self, articulator, n_frames: int, frame_rate_hz: float = FRAME_RATE_HZ,
-                 kind: Optional[str] = None, batch_frames: int = BATCH_FRAMES):
+                 kind: Optional[str] = None, batch_frames: int = BATCH_FRAMES,
+                 capacity: Optional[int] = None):
         from artic_sim.run.workers import kind_for
 
         self.articulator = articulator
         self.n_frames = int(n_frames)
+        # frames the worker holds before take() hands them back (None: all of them)
+        self.capacity = self.n_frames if capacity is None else min(int(capacity), self.n_frames)
         self.frame_rate_hz = float(frame_rate_hz)
         self.batch_frames = max(1, int(batch_frames))
         self.kind = kind_for("simulation", kind)
@@ -58,7 +61,7 @@ class SimulationBesideFit:
             from artic_sim.run.workers import Worker
 
             start = (np.array(qpos, dtype=float), np.array(activations, dtype=float))
-            self.worker = Worker(self.kind, _Stepper, self.articulator, self.n_frames,
+            self.worker = Worker(self.kind, _Stepper, self.articulator, self.capacity,
                                  self.frame_rate_hz, *start, name="artic-simulate")
         self._pending.append(np.array(activations, dtype=float))
         if len(self._pending) >= self.batch_frames:
@@ -68,11 +71,8 @@ class SimulationBesideFit:
         rows, self._pending = np.array(self._pending), []
         self._steps.append(self.worker.submit("step", rows))
 
-    def result(self):
-        """The SimulationResult of every fitted frame (SimulationError as the simulation
-        raised it, naming the frame)."""
-        if self._next != self.n_frames:
-            raise SimulationError(f"the fit gave {self._next} of {self.n_frames} frames")
+    def _collect(self, method: str):
+        """Hand over the pending frames, wait for every batch, then ``method``'s result."""
         if self.worker is None:
             raise SimulationError("no fitted frames to simulate")
         try:
@@ -80,17 +80,42 @@ class SimulationBesideFit:
                 self._hand_over()
             for future in (self.worker.made, *self._steps):  # the first failure, as raised
                 future.result()
-            outcome = self.worker.call("result")
+            self._steps = []
+            return self.worker.call(method)
         except ArticError as exc:
+            self.cancel()
             raise SimulationError(exc.problem, exc.path) from None
         except Exception as exc:  # the worker itself failed (e.g. its process died)
             from artic_sim.run.workers import one_line
 
+            self.cancel()
             raise SimulationError(f"the simulating worker failed: {one_line(exc)}") from None
+
+    def take(self) -> dict:
+        """The frames simulated since the last ``take`` (all those fitted so far):
+        {"qpos" (k, nq), "coil_positions_m" (k, 6, 3), "tendon_lengths_m", "muscle_activation"
+        (k, M), "max_contact_penetration_m" (over the run so far)}; the worker's buffer is
+        then reused, so a run of any length holds ``capacity`` frames at most."""
+        return self._collect("take")
+
+    def result(self):
+        """The SimulationResult of every fitted frame (SimulationError as the simulation
+        raised it, naming the frame)."""
+        if self._next != self.n_frames:
+            raise SimulationError(f"the fit gave {self._next} of {self.n_frames} frames")
+        try:
+            sim, self.busy_s = self._collect("result")
         finally:
             self.cancel()
-        sim, self.busy_s = outcome
         return sim
+
+    def close(self) -> float:
+        """Stop the worker after the last ``take``; returns its busy seconds."""
+        try:
+            self.busy_s = self._collect("busy") if self.worker is not None else 0.0
+        finally:
+            self.cancel()
+        return self.busy_s
 
     def cancel(self) -> None:
         """Stop the worker (the fit failed or was interrupted) and wait for it."""
@@ -112,6 +137,7 @@ class _Stepper:
         self.controls = BatchedControls(MuscleActivation(articulator.mj_model, frame_rate_hz), a0)
         self.n_muscles = articulator.mj_model.nu
         self.failed = False
+        self.offset = 0  # frames handed back by take()
         self.busy_s = time.perf_counter() - t0
 
     def step(self, activations: np.ndarray) -> None:
@@ -125,6 +151,12 @@ class _Stepper:
         try:
             for row in check_activations(self.controls.take(activations), self.n_muscles):
                 self.sim.step(row)
+        except SimulationError as exc:
+            self.failed = True
+            if self.offset:  # the buffers were rewound: the frame number is the block's
+                raise SimulationError(f"{exc.problem} (counted from frame {self.offset})",
+                                      exc.path) from None
+            raise
         except BaseException:
             self.failed = True
             raise
@@ -135,6 +167,21 @@ class _Stepper:
         """(SimulationResult, busy s) of the frames stepped."""
         return self.sim.result(), self.busy_s
 
+    def busy(self) -> float:
+        return self.busy_s
+
+    def take(self) -> dict:
+        """The frames stepped since the last take (copies); the Simulation's buffers are
+        rewound (its MuJoCo state goes on), so the next frames fill them again."""
+        sim, k = self.sim, self.sim.k
+        out = {"qpos": sim.qpos[:k].copy(), "coil_positions_m": sim.coils[:k].copy(),
+               "tendon_lengths_m": sim.tendons[:k].copy(),
+               "muscle_activation": sim.act[:k].copy(),
+               "max_contact_penetration_m": max(0.0, sim.deepest)}
+        sim.k = 0
+        self.offset += k
+        return out
+
 
 class BatchedControls:
     """``MuscleActivation.controls(activations, a0)`` a batch of frames at a time, bit for bit.
@@ -142,16 +189,15 @@ class BatchedControls:
     While every target so far was reachable, a batch is solved at once by
     ``MuscleActivation.controls`` started from the previous target (what the whole-sequence
     call does for those frames); from the first batch with a target out of reach, a
-    ``ControlStream`` (replayed from frame 0 once) solves the frames one after another.
+    ``ControlStream`` (in the state of one that solved every frame so far) solves the
+    frames one after another. Memory does not grow with the number of frames.
     """
 
     TOL = 1e-9  # the reach tolerance, as MuscleActivation.controls and ControlStream use it
 
     def __init__(self, activation, a0):
         self.activation = activation
-        self.a0 = np.array(a0, dtype=float)
-        self.previous = self.a0  # the last target solved so far (while all were reachable)
-        self.seen: list = []  # the batches solved at once
+        self.previous = np.array(a0, dtype=float)  # the last target (while all were reachable)
         self.stream = None  # the ControlStream, once a target was out of reach
 
     def take(self, targets: np.ndarray) -> np.ndarray:
@@ -163,11 +209,10 @@ class BatchedControls:
             starts = np.vstack([self.previous[None], targets[:-1]])
             if np.abs(act.after_frame(starts, u) - targets).max() <= self.TOL:
                 self.previous = targets[-1]
-                self.seen.append(targets)
                 return u
             from artic_sim.physics.muscle_activation import ControlStream
 
-            self.stream = ControlStream(act, self.a0, tol=self.TOL)
-            for target in (row for batch in self.seen for row in batch):
-                self.stream.next(target)
+            # a stream that has solved every frame so far from the previous target is in
+            # the state of one started at the last of them
+            self.stream = ControlStream(act, self.previous, tol=self.TOL)
         return np.array([self.stream.next(target) for target in targets])

@@ -1,0 +1,129 @@
+"""Arrays written a block of rows at a time, and read back a block at a time.
+
+A long run cannot hold its per-frame arrays in memory: :class:`NpyAppender` writes a
+``.npy`` whose number of rows is known in advance (the header first, then the rows as they
+come), :func:`read_rows` reads rows ``a .. b - 1`` of a ``.npy`` by seeking (no memory
+map, whose pages would stay resident and count as the process's memory), and
+:func:`npz_from_files` packs finished ``.npy`` files into an uncompressed ``.npz``, copying
+them a block at a time (``np.load`` reads the result like ``np.savez``'s).
+
+These write into a run's temporary folder, which is moved into place only when the run
+succeeds (``artic_sim.run.pipeline``); :func:`npz_from_files` itself writes atomically
+(``artic_sim.io.atomic``).
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from artic_sim.errors import DataError, OutputError, PathLike
+
+COPY_BLOCK_BYTES = 1 << 22
+
+
+class NpyAppender:
+    """``.npy`` of shape (n_rows, *row_shape) and ``dtype``, written a block at a time.
+
+    ``append(block)`` (k, *row_shape) writes the next k rows (cast to ``dtype``);
+    ``close()`` checks that exactly ``n_rows`` came. Use as a context manager."""
+
+    def __init__(self, path: PathLike, n_rows: int, row_shape: tuple = (), dtype=np.float64):
+        self.path = Path(path)
+        self.n_rows, self.row_shape = int(n_rows), tuple(int(s) for s in row_shape)
+        self.dtype = np.dtype(dtype)
+        self.written = 0
+        self._fh = open(self.path, "wb")
+        header = {"descr": np.lib.format.dtype_to_descr(self.dtype), "fortran_order": False,
+                  "shape": (self.n_rows, *self.row_shape)}
+        np.lib.format.write_array_header_2_0(self._fh, header)
+
+    def append(self, block) -> None:
+        a = np.ascontiguousarray(block, dtype=self.dtype)
+        if a.shape[1:] != self.row_shape:
+            raise DataError(f"rows of shape {a.shape[1:]} appended to {self.path.name}, "
+                            f"expected {self.row_shape}")
+        if self.written + len(a) > self.n_rows:
+            raise DataError(f"{self.written + len(a)} rows appended to {self.path.name}, "
+                            f"which holds {self.n_rows}")
+        self._fh.write(a.tobytes())
+        self.written += len(a)
+
+    def close(self) -> None:
+        if self._fh is None:
+            return
+        self._fh.close()
+        self._fh = None
+        if self.written != self.n_rows:
+            raise OutputError(f"{self.written} of {self.n_rows} rows written", self.path)
+
+    def abort(self) -> None:
+        """Close without the row check (a failed run: its folder is removed)."""
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def _header(fh):
+    version = np.lib.format.read_magic(fh)
+    read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+            else np.lib.format.read_array_header_2_0)
+    shape, fortran, dtype = read(fh)
+    return shape, fortran, dtype, fh.tell()
+
+
+def npy_shape(path: PathLike) -> tuple:
+    """(shape, dtype) of a ``.npy`` file, read from its header."""
+    with open(path, "rb") as fh:
+        shape, _, dtype, _ = _header(fh)
+    return tuple(shape), dtype
+
+
+def read_rows(path: PathLike, start: int, stop: int) -> np.ndarray:
+    """Rows ``start .. stop - 1`` (clipped to the array) of a C-order ``.npy``, read by seeking."""
+    with open(path, "rb") as fh:
+        shape, fortran, dtype, offset = _header(fh)
+        if fortran or dtype.hasobject:
+            raise DataError("only C-order numeric .npy files can be read in blocks", path)
+        n = shape[0] if shape else 1
+        start, stop = max(0, int(start)), min(n, int(stop))
+        row = int(np.prod(shape[1:], dtype=np.int64)) if len(shape) > 1 else 1
+        count = max(0, stop - start) * row
+        fh.seek(offset + start * row * dtype.itemsize)
+        data = np.fromfile(fh, dtype=dtype, count=count)
+    if data.size != count:
+        raise DataError(f"truncated array: {data.size} of {count} values", path)
+    return data.reshape((max(0, stop - start), *shape[1:]))
+
+
+def npz_from_files(dest: PathLike, members: Mapping[str, object]) -> Path:
+    """Write ``dest`` (.npz, uncompressed, atomically): ``members`` {name: a .npy path, or an
+    array (written whole: small ones)}; a path's bytes are copied a block at a time."""
+    from artic_sim.io.atomic import atomic_file
+
+    with atomic_file(dest, suffix=".tmp.npz") as tmp:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, item in members.items():
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as out:
+                    if isinstance(item, (str, Path)):
+                        with open(item, "rb") as src:
+                            while True:
+                                block = src.read(COPY_BLOCK_BYTES)
+                                if not block:
+                                    break
+                                out.write(block)
+                    else:
+                        np.lib.format.write_array(out, np.asanyarray(item), allow_pickle=False)
+    return Path(dest)

@@ -1,0 +1,79 @@
+"""The activation fit of a long input a block of frames at a time, its state carried over.
+
+``ActivationFitter.fit`` fits a whole clip frame after frame, each frame warm-started from
+the one before (its posture extrapolated from the two before, its history and activation
+range set from them; a failed frame makes the next one restart from its analytic pose).
+:class:`BlockFit` runs the same loop a block at a time: it keeps the last two frames'
+postures, activations and success flags and whether the next frame restarts, and hands
+them to the fitter's own per-frame step (``ActivationFitter._start`` and ``fit_frame``)
+in buffers that hold those two frames before the block's. The frames, and so the whole
+fit, are the same as one ``fit_activations`` call's, bit for bit
+(tests/run/test_long_input.py).
+
+The hook this needs from ``artic_sim.fit`` is ``ActivationFitter._start`` (the frame's
+starting point, history and activation range); a public ``fit(..., state=)`` there would
+replace it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class FitBlock:
+    """One block's fit. Shapes: k frames, M muscles, nq joints, 6 coils."""
+
+    activations: np.ndarray  # (k, M) in [0, 1]
+    qpos: np.ndarray  # (k, nq)
+    residual_mm: np.ndarray  # (k, 6)
+    unreachable: np.ndarray  # (k,) bool
+    success: np.ndarray  # (k,) bool
+    time_per_frame_s: np.ndarray  # (k,)
+
+
+class BlockFit:
+    """``fit_activations(articulator, targets, initial_qpos, on_frame)`` a block at a time:
+    ``fit(targets (k, 6, 3) m, initial_qpos (k, nq), on_frame)`` for consecutive blocks;
+    ``on_frame(frame, activations, qpos)`` gets the frame's index in the whole input."""
+
+    def __init__(self, articulator, **options):
+        from artic_sim.fit.api import cached_fitter
+
+        self.fitter = cached_fitter(articulator, **options)
+        self.frames = 0  # fitted so far
+        self.restart = True
+        self.a_prev = None
+        nq, nu = self.fitter.nq, self.fitter.nu
+        self._q = np.zeros((0, nq))  # the last (up to) two frames
+        self._a = np.zeros((0, nu))
+        self._ok = np.zeros(0, dtype=bool)
+
+    def fit(self, targets_m, initial_qpos, on_frame=None) -> FitBlock:
+        f = self.fitter
+        targets, init = f._checked(targets_m, initial_qpos)
+        n, p = len(targets), len(self._q)
+        qpos = np.concatenate([self._q, np.zeros((n, f.nq))])
+        acts = np.concatenate([self._a, np.zeros((n, f.nu))])
+        ok = np.concatenate([self._ok, np.zeros(n, dtype=bool)])
+        start = np.concatenate([np.zeros((p, f.nq)), init])
+        resid, times = np.zeros((n, f.n_coils)), np.zeros(n)
+        for j in range(n):
+            k = p + j  # 0 only for the input's first frame; >= 2 once two frames are behind
+            t0 = time.perf_counter()
+            q0, a0 = f._start(k, self.restart, start, qpos, acts, ok, None)
+            a, q, r, _, good = f.fit_frame(targets[j], self.a_prev, q0, a0)
+            times[j] = time.perf_counter() - t0
+            acts[k], qpos[k], resid[j], ok[k] = a, q, r, good
+            self.restart = not good
+            self.a_prev = a if good else self.a_prev
+            if on_frame is not None:
+                on_frame(self.frames + j, acts[k], qpos[k])
+        self.frames += n
+        self._q, self._a, self._ok = qpos[-2:].copy(), acts[-2:].copy(), ok[-2:].copy()
+        success = ok[p:]
+        return FitBlock(acts[p:], qpos[p:], resid, ~success | (resid.max(axis=1) > f.unreachable_mm),
+                        success, times)
