@@ -109,6 +109,39 @@ def _export(args, out, articulator, rows, audio, targets) -> int:
     return 0
 
 
+def _still(args, out, articulator, rows, targets, views, size, audio) -> int:
+    """Frame ``--frame`` K (200 Hz) of the rows, laid out as the video's frames
+    (``artic_sim.render.layout``), written as one PNG."""
+    from artic_sim.errors import DataError
+    from artic_sim.render.frames import make_layout
+    from artic_sim.render.layout import Panels
+    from artic_sim.render.video import write_png
+    from artic_sim.run.pipeline import panel_layout
+
+    if out.suffix.lower() != ".png":
+        raise DataError("a single frame is written as .png", out)
+    k = 0 if args.frame is None else args.frame
+    n = len(next(iter(rows.values())))
+    if not 0 <= k < n:
+        raise DataError(f"frame {k} is outside 0 .. {n - 1}", args.source)
+    pw, ph = panel_layout(size, len(rows), len(views))
+    layout = make_layout(pw * len(views), ph * len(rows), views, list(rows), audio)
+    strip = None
+    if layout.strip is not None:
+        from artic_sim.render.strip import speech_strip
+
+        strip = speech_strip(audio, n / 200.0, layout.strip.w, layout.strip.h).at(k / 200.0)
+    panels = Panels(articulator, layout, msaa_samples=args.antialias)
+    try:
+        frame = panels.draw([q[k] for q in rows.values()],
+                            None if targets is None else targets[k], strip)
+    finally:
+        panels.close()
+    write_png(out, frame)
+    print(f"wrote {out}")
+    return 0
+
+
 def run(args) -> int:
     from artic_sim.errors import DataError
     from artic_sim.io.atomic import check_output
@@ -120,29 +153,9 @@ def run(args) -> int:
     size = None if args.size is None else parse_size(args.size)
     articulator = ArticulatorModel.load(args.articulator)
     rows, targets = _qpos_rows(args, articulator)
-    single = args.frame is not None or args.source == "home"
-    if single:
-        from artic_sim.render.renderer import Renderer, label, tile
-        from artic_sim.render.video import write_png
-
-        if out.suffix.lower() != ".png":
-            raise DataError("a single frame is written as .png", out)
-        k = 0 if args.frame is None else args.frame
-        n = len(next(iter(rows.values())))
-        if not 0 <= k < n:
-            raise DataError(f"frame {k} is outside 0 .. {n - 1}", args.source)
-        pw, ph = panel_layout(size, len(rows), len(views))
-        with Renderer(articulator, pw, ph, views=views, msaa_samples=args.antialias) as r:
-            grid = []
-            for name, q in rows.items():
-                panels = r.render_views(q[k], None if targets is None else targets[k])
-                if len(rows) > 1:
-                    panels[0] = label(panels[0], name)
-                grid.append(panels)
-        write_png(out, tile(grid))
-        print(f"wrote {out}")
-        return 0
     audio = args.audio if args.audio is not None else _run_audio(args.source)
+    if args.frame is not None or args.source == "home":
+        return _still(args, out, articulator, rows, targets, views, size, audio)
     if out.suffix.lower() in (".glb", ".html"):
         return _export(args, out, articulator, rows, audio, targets)
     if out.suffix.lower() != ".mp4":

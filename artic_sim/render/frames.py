@@ -1,6 +1,6 @@
 """The frames of a video: trajectories resampled to the video rate, each frame the views of
-every trajectory, rows tiled and labelled, optionally half of them drawn by a second
-renderer in a background worker.
+every trajectory laid out with the speech strip (``artic_sim.render.layout``), optionally
+half of them drawn by a second set of renderers in a background worker.
 
 ``VideoFrames`` iterates over the frames in order. The rows of a frame are the
 trajectories (e.g. "physics" above "analytic"), its columns the views. With
@@ -79,13 +79,17 @@ def warm_up(renderer) -> None:
 
 
 class _Rows:
-    """Trajectories to draw: {label: qpos (N, nq)} and targets (N, n, 3) m or None."""
+    """Trajectories to draw: {label: qpos (N, nq)} and targets (N, n, 3) m or None, in a
+    frame of ``layout`` (``artic_sim.render.layout``) with the speech of ``audio_path``
+    (or None) in its strip."""
 
-    def __init__(self, labels: Sequence[str]):
+    def __init__(self, labels: Sequence[str], layout, fps: float, audio_path=None):
         self.labels = list(labels)
+        self.layout, self.fps, self.audio_path = layout, float(fps), audio_path
         self.rows: dict = {}
         self.targets = None
         self.n_frames = 0
+        self.strip = None
 
     def set_rows(self, rows: dict, targets_m: Optional[np.ndarray] = None) -> None:
         if list(rows) != self.labels:
@@ -96,40 +100,51 @@ class _Rows:
             raise RenderError(f"trajectories of different lengths {sorted(lengths)}")
         self.n_frames = lengths.pop()
         self.targets = None if targets_m is None else np.asarray(targets_m, dtype=np.float64)
+        box = self.layout.strip
+        if box is not None and self.audio_path is not None:
+            from artic_sim.render.strip import speech_strip
 
-    def draw(self, renderer, j: int) -> np.ndarray:
-        """Video frame ``j`` drawn by ``renderer``: rows stacked, labelled if several."""
-        grid = []
-        for k in self.labels:
-            panels = renderer.render_views(self.rows[k][j],
-                                           None if self.targets is None else self.targets[j])
-            if len(self.labels) > 1:
-                panels[0] = label(panels[0], k)
-            grid.append(panels)
-        return tile(grid)
+            self.strip = speech_strip(self.audio_path, self.n_frames / self.fps, box.w, box.h)
+
+    def draw(self, panels, j: int) -> np.ndarray:
+        """Video frame ``j`` drawn by ``panels`` (``artic_sim.render.layout.Panels``)."""
+        strip = None if self.strip is None else self.strip.at(j / self.fps)
+        return panels.draw([self.rows[k][j] for k in self.labels],
+                           None if self.targets is None else self.targets[j], strip)
+
+
+def make_layout(width: int, height: int, views: Sequence[str], labels: Sequence[str],
+                audio_path=None):
+    """The frame layout (``artic_sim.render.layout.frame_layout``), a strip when there is
+    speech."""
+    from artic_sim.render.layout import frame_layout
+
+    return frame_layout(width, height, views, labels, strip=audio_path is not None)
 
 
 class _HelperFrames(_Rows):
-    """The helper worker's side: its own Renderer, warmed up, drawing the frames asked for."""
+    """The helper worker's side: its own Panels, warmed up, drawing the frames asked for."""
 
-    def __init__(self, model, labels, width, height, views, msaa_samples):
-        from artic_sim.render.renderer import Renderer
+    def __init__(self, model, labels, layout, fps, audio_path, msaa_samples):
+        from artic_sim.render.layout import Panels
 
-        super().__init__(labels)
-        self.renderer = Renderer(model, width, height, views=views, msaa_samples=msaa_samples)
-        warm_up(self.renderer)
+        super().__init__(labels, layout, fps, audio_path)
+        self.panels = Panels(model, layout, msaa_samples=msaa_samples)
+        for r in self.panels.renderers:
+            warm_up(r)
 
     def frame(self, j: int) -> np.ndarray:
-        return self.draw(self.renderer, j)
+        return self.draw(self.panels, j)
 
     def close(self) -> None:
-        self.renderer.close()
+        self.panels.close()
 
 
 class VideoFrames(_Rows):
     """The video frames of one or more trajectories, in order, as an iterator:
-    frame j is the views of every row at video frame j, rows stacked (labelled when there
-    are several), (n_rows * height, n_views * width, 3) uint8.
+    frame j shows every row at video frame j (t = j / fps) in the layout of
+    ``artic_sim.render.layout`` (cutaway and views per row, the speech strip below when
+    there is ``audio_path``), (height, width, 3) uint8.
 
     The renderers can be made (and warmed up: :meth:`warm_up`) before the trajectories are
     known: pass ``rows=None`` with the row ``labels``, then :meth:`set_rows` when they are
@@ -137,9 +152,9 @@ class VideoFrames(_Rows):
 
     ``processes=2``: a helper worker (``helper_kind``: "fork", "thread"; None: the default
     of ``artic_sim.run.workers``; a fork only while this process has made no GL context)
-    draws the odd frames with its own Renderer while this one draws the even ones, a frame
-    or two ahead. It costs a second Renderer and pays off only where a core is free;
-    ``processes=None`` chooses 2 on 2+ CPUs. Use as a context manager (it stops the
+    draws the odd frames with its own renderers while this one draws the even ones, a frame
+    or two ahead. It costs a second set of renderers and pays off only where a core is
+    free; ``processes=None`` chooses 2 on 2+ CPUs. Use as a context manager (it stops the
     helper on exit); create it before child processes that must see EOF on pipes (e.g.
     the video encoder), so a forked helper does not inherit their ends.
 
@@ -148,30 +163,32 @@ class VideoFrames(_Rows):
         rows: {label: qpos (N, nq) at the video frame rate}, all of N frames; or None
             (then ``labels`` names the rows and :meth:`set_rows` gives them).
         targets_m: coil targets (N, n, 3) m per video frame, or None.
-        width, height: each panel's size in pixels; views, msaa_samples: as ``Renderer``.
+        width, height: the whole frame's size in pixels; views, msaa_samples: as
+            ``Renderer``; fps: the video's frame rate; audio_path: the speech (or None).
     """
 
     def __init__(self, model, rows: Optional[dict], targets_m: Optional[np.ndarray],
                  width: int, height: int, views: Sequence = DEFAULT_VIEWS,
                  msaa_samples: int = 4, processes: Optional[int] = 1,
-                 labels: Optional[Sequence[str]] = None, helper_kind: Optional[str] = None):
-        from artic_sim.render.renderer import Renderer
+                 labels: Optional[Sequence[str]] = None, helper_kind: Optional[str] = None,
+                 fps: float = 30.0, audio_path=None):
+        from artic_sim.render.layout import Panels
 
-        super().__init__(list(rows) if rows is not None else list(labels or ()))
-        if not self.labels:
+        labels = list(rows) if rows is not None else list(labels or ())
+        if not labels:
             raise RenderError("no trajectories to render")
-        self.width, self.height = int(width), int(height)
         self.views, self.msaa_samples = tuple(views), int(msaa_samples)
-        self.shape = (self.height * len(self.labels), self.width * len(self.views), 3)
+        super().__init__(labels, make_layout(width, height, self.views, labels, audio_path),
+                         fps, audio_path)
+        self.shape = (self.layout.height, self.layout.width, 3)
         if processes is None:
             processes = 2 if (os.cpu_count() or 1) > 1 else 1
         self.processes = max(1, min(2, int(processes)))
-        self._renderer = self.helper = None
+        self._panels = self.helper = None
         if self.processes == 2:
             self.helper = self._start_helper(model, helper_kind)
         try:
-            self._renderer = Renderer(model, self.width, self.height, views=self.views,
-                                      msaa_samples=self.msaa_samples)
+            self._panels = Panels(model, self.layout, msaa_samples=self.msaa_samples)
             if rows is not None:
                 self.set_rows(rows, targets_m)
         except BaseException:
@@ -186,13 +203,14 @@ class VideoFrames(_Rows):
         if kind == "serial":  # no second worker: this renderer draws every frame
             self.processes = 1
             return None
-        return Worker(kind, _HelperFrames, model, self.labels, self.width, self.height,
-                      self.views, self.msaa_samples, name="artic-render")
+        return Worker(kind, _HelperFrames, model, self.labels, self.layout, self.fps,
+                      self.audio_path, self.msaa_samples, name="artic-render")
 
     def warm_up(self) -> None:
         """Render the home posture once (see :func:`warm_up`); the helper, where there is
         one, warms up by itself."""
-        warm_up(self._renderer)
+        for r in self._panels.renderers:
+            warm_up(r)
 
     def set_rows(self, rows: dict, targets_m: Optional[np.ndarray] = None) -> None:
         """The trajectories {label: qpos (N, nq)} (labels as at construction) and targets."""
@@ -200,9 +218,9 @@ class VideoFrames(_Rows):
         if self.helper is not None:
             self._from_helper(lambda: self.helper.submit("set_rows", self.rows, self.targets))
 
-    def frame(self, renderer, j: int) -> np.ndarray:
-        """Video frame ``j`` rendered with ``renderer``."""
-        return self.draw(renderer, j)
+    def frame(self, j: int) -> np.ndarray:
+        """Video frame ``j`` drawn here."""
+        return self.draw(self._panels, j)
 
     def __iter__(self):
         ahead: deque = deque()  # (j, Future) of the helper's frames asked for
@@ -214,7 +232,7 @@ class VideoFrames(_Rows):
                     ahead.append((asked, self._from_helper(
                         lambda k=asked: self.helper.submit("frame", k))))
             if self.helper is None or j % 2 == 0:
-                yield self.draw(self._renderer, j)
+                yield self.draw(self._panels, j)
                 continue
             _, future = ahead.popleft()  # frame j's
             yield self._from_helper(future.result)
@@ -233,9 +251,9 @@ class VideoFrames(_Rows):
         if self.helper is not None:
             self.helper.close("close")
             self.helper = None
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        if self._panels is not None:
+            self._panels.close()
+            self._panels = None
 
     def __enter__(self):
         return self

@@ -35,7 +35,9 @@ class VideoSpec:
     """What to make. Sizes in pixels, rates in frames per second.
 
     out_path: the .mp4 to write (None: PNG frames only). labels: one row of views per
-    label (e.g. "physics" above "analytic"). width, height: one panel's size.
+    label (e.g. "physics" above "analytic"). width, height: one panel's nominal size: the
+    frame is ``frame_size``, laid out by ``artic_sim.render.layout`` (a large cutaway, the
+    other views, the speech strip when there is audio).
     audio_path: speech muxed into the MP4, or None. png_dir: every frame as PNG too, or None.
     processes: 1, 2 (a helper renders every other frame) or None (2 on 2+ CPUs).
     helper_kind: the helper's worker kind (None: the default, ``artic_sim.run.workers``)."""
@@ -54,7 +56,8 @@ class VideoSpec:
 
     @property
     def frame_size(self) -> tuple[int, int]:
-        """(width, height) of a whole video frame: the views side by side, rows stacked."""
+        """(width, height) of a whole video frame: the nominal panels side by side, rows
+        stacked."""
         return self.width * len(self.views), self.height * len(self.labels)
 
 
@@ -126,10 +129,11 @@ class _VideoWork:
         self.spec = spec
         self.writer = None
         # the renderers first (a forked helper must not inherit the encoder's pipe)
-        self.frames = VideoFrames(articulator, None, None, spec.width, spec.height,
+        self.frames = VideoFrames(articulator, None, None, *spec.frame_size,
                                   views=spec.views, msaa_samples=spec.msaa_samples,
                                   processes=spec.processes, labels=spec.labels,
-                                  helper_kind=spec.helper_kind)
+                                  helper_kind=spec.helper_kind, fps=spec.fps,
+                                  audio_path=spec.audio_path)
         try:
             self.frames.warm_up()
             if spec.out_path is not None:
