@@ -26,19 +26,32 @@ NO_LI = [i for i, c in enumerate(EMA_CHANNELS) if not c.startswith("LI")]
 
 class UtteranceSet:
     """The same utterances of a corpus with features of any kind, each kind loaded once.
-    ``get(spec)`` -> list[Utterance]; ``base`` (LSF utterances) may be given up front."""
+    ``get(spec)`` -> list[Utterance]; ``base`` (LSF utterances) may be given up front.
 
-    def __init__(self, corpus, names: list[str], base: Optional[list[Utterance]] = None, cache_dir=None):
+    ``degrade`` (transform blocks of :mod:`artic_sim.training.augment`, e.g. a room: reverb,
+    noise, microphone tilt): every utterance is scored on one degraded copy of its audio
+    (drawn with ``degrade_seed``, the same for every model) instead of the clean one, a
+    stand-in for recorded speech; the targets are unchanged."""
+
+    def __init__(self, corpus, names: list[str], base: Optional[list[Utterance]] = None, cache_dir=None,
+                 degrade: Optional[dict] = None, degrade_seed: int = 1):
         from artic_sim.speech.spectral import LSF_SPEC
 
         self.corpus, self.names, self.cache_dir = corpus, list(names), cache_dir
-        self._by_spec = {} if base is None else {LSF_SPEC: base}
+        self.degrade, self.degrade_seed = degrade, int(degrade_seed)
+        self._by_spec = {} if base is None or degrade else {LSF_SPEC: base}
 
     def get(self, spec) -> list[Utterance]:
         from artic_sim.training.data import load_utterances
 
         if spec not in self._by_spec:
-            self._by_spec[spec] = load_utterances(self.corpus, self.names, spec, cache_dir=self.cache_dir)
+            if self.degrade:
+                cfg = {**self.degrade, "copies": 1}
+                utts = load_utterances(self.corpus, self.names, spec, cfg, self.degrade_seed, self.cache_dir)
+                utts = [Utterance(u.name, u.variants[0], u.ema_cm, speaker=u.speaker) for u in utts]
+            else:
+                utts = load_utterances(self.corpus, self.names, spec, cache_dir=self.cache_dir)
+            self._by_spec[spec] = utts
         return self._by_spec[spec]
 
 
@@ -195,12 +208,13 @@ def evaluation_names(model: InversionModel, corpus, split: str, config: Optional
 def run_evaluation(model_dir, corpus_dir, split: str, out_json, plot_png, ann_dir=None, linear_dir=None,
                    log=None, allow_partial: bool = False, config: Optional[dict] = None,
                    where: Optional[dict] = None, extra_models: Optional[dict] = None,
-                   skip_linear: bool = False) -> dict:
+                   skip_linear: bool = False, degrade: Optional[dict] = None) -> dict:
     """The ``artic evaluate`` work: load the model and its baselines (the linear one is fitted
     on the train split on the model's windows and features when none is given), evaluate on
     the split (chosen by speaker as the model's training config, or ``config``, says;
     ``where`` filters by metadata), write the report JSON and the Fig. 6 PNG (both
-    atomically). ``extra_models``: more named model folders scored on the same frames."""
+    atomically). ``extra_models``: more named model folders scored on the same frames;
+    ``degrade``: score on degraded audio (:class:`UtteranceSet`)."""
     import tempfile
 
     from artic_sim.inversion.predict import write_json_atomic
@@ -221,7 +235,7 @@ def run_evaluation(model_dir, corpus_dir, split: str, out_json, plot_png, ann_di
         from artic_sim.errors import DataError
 
         raise DataError(f"split {split!r} has no utterances (speakers / filter {where or {}})", corpus_dir)
-    data = UtteranceSet(corpus, names)
+    data = UtteranceSet(corpus, names, degrade=degrade)
     for m in models.values():
         check_shapes(data.get(m.feature_spec), m.feature_spec.width)
     if lin_path is not None:
@@ -238,7 +252,7 @@ def run_evaluation(model_dir, corpus_dir, split: str, out_json, plot_png, ann_di
             models["linear"] = load_model(Path(tmp) / "linear")
             models["linear"].path = None
     report = evaluate(models, data)
-    report.update(split=split, corpus=str(corpus_dir), where=where or {})
+    report.update(split=split, corpus=str(corpus_dir), where=where or {}, degrade=degrade or {})
     if "ann" in models and "linear" in models:
         report["dnn_below_ann"] = report["models"]["model"]["mean_rmse_cm"] < report["models"]["ann"]["mean_rmse_cm"]
         report["ann_below_linear"] = report["models"]["ann"]["mean_rmse_cm"] < report["models"]["linear"]["mean_rmse_cm"]

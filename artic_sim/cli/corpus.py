@@ -1,5 +1,5 @@
 """``artic corpus vtl --out DIR --utterances N --seed S [--jobs J] [--speakers N|NAMES]
-[--generators random,sentence] [--rate-range 0.7,1.4]``."""
+[--generators random,sentence,vcv] [--rate-range 0.7,1.4]``."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="multi-speaker corpus: N (the first N of the 20 derived speakers, children to adult men) or "
         "comma-separated names (jd3,m30,f12,...); default: JD3 only with the random-syllable grammar, as before",
     )
-    parser.add_argument("--generators", help="multi-speaker: script generators, comma-separated (random,sentence; default both)")
+    parser.add_argument("--generators", help="multi-speaker: script generators, comma-separated (random,sentence,vcv; default random,sentence)")
     parser.add_argument(
         "--held-out-generators", default="", help="multi-speaker: generators used only for validation/test speakers"
     )
@@ -36,7 +36,7 @@ def _plan(args: argparse.Namespace):
     from artic_sim.corpora import vtl_multi, vtl_speakers
 
     names = tuple(s.name for s in vtl_speakers.speaker_set(args.speakers))
-    gens = tuple(g for g in (args.generators or ",".join(vtl_multi.GENERATORS)).split(",") if g)
+    gens = tuple(g for g in (args.generators or ",".join(vtl_multi.DEFAULT_GENERATORS)).split(",") if g)
     held = tuple(g for g in args.held_out_generators.split(",") if g)
     rate = vtl_multi.RATE_RANGE
     if args.rate_range:

@@ -24,6 +24,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--plot", default=None, help="Fig. 6 PNG (default: REPORT with .png)")
     parser.add_argument("--partial", action="store_true",
                         help="a VocalTractLab corpus still being written: use its complete utterances")
+    parser.add_argument("--degrade", default=None, metavar="JSON",
+                        help="score on degraded audio: augmentation blocks (e.g. recipes/configs/degrade_room.json)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
 
 
@@ -39,6 +41,23 @@ def _pairs(items, flag):
     return out
 
 
+def _degrade(path) -> dict:
+    import json
+    from pathlib import Path
+
+    from artic_sim.errors import DataError
+    from artic_sim.training import augment
+
+    try:
+        cfg = json.loads(Path(path).read_text())
+        augment.merge({k: v for k, v in cfg.items() if not k.startswith("_")})
+    except (OSError, ValueError, TypeError) as exc:
+        raise DataError(f"not a degradation config ({exc})", path) from exc
+    except Exception as exc:  # ArticError from merge: an unknown block
+        raise DataError(str(exc), path) from exc
+    return {k: v for k, v in cfg.items() if not k.startswith("_")}
+
+
 def run(args) -> int:
     import json
     from pathlib import Path
@@ -52,9 +71,11 @@ def run(args) -> int:
     out = Path(args.out)
     plot = Path(args.plot) if args.plot else out.with_suffix(".png")
     config = load_config(args.config) if args.config else None
+    degrade = _degrade(args.degrade) if args.degrade else None
     report = run_evaluation(args.network, args.corpus, args.split, out, plot, args.ann, args.linear,
                             allow_partial=args.partial, config=config, where=_pairs(args.where, "--where"),
-                            extra_models=_pairs(args.also, "--also"), skip_linear=args.no_linear)
+                            extra_models=_pairs(args.also, "--also"), skip_linear=args.no_linear,
+                            degrade=degrade)
     for name, r in report["models"].items():
         print(f"{name:>8}: mean RMSE {r['mean_rmse_cm']:.4f} cm, mean r {r['mean_pearson']:.3f}, "
               f"RMSE/std {r['rmse_over_std']:.3f}")

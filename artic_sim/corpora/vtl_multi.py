@@ -13,7 +13,9 @@ the number of jobs):
   script is made ``rate`` times longer, then every duration divided by ``rate``, so all
   utterances are about ``target_duration_s`` long;
 * script and F0: :func:`vtl_script.random_script` + :func:`vtl_prosody.random_prosody`
-  ("random") or :func:`vtl_sentences.sentence_script` ("sentence"), from
+  ("random"), :func:`vtl_sentences.sentence_script` ("sentence") or
+  :func:`vtl_vcv.vcv_script` ("vcv": VCV items in a carrier, not in the default set: a
+  generator for held-out tests), from
   ``default_rng([seed, index])``; F0 register/range, voice and lung pressure are the
   speaker's.
 
@@ -37,7 +39,8 @@ from artic_sim.corpora import vtl_speakers
 from artic_sim.corpora.vtl_speakers import SpeakerSpec
 from artic_sim.errors import DataError, PathLike
 
-GENERATORS = ("random", "sentence")
+GENERATORS = ("random", "sentence", "vcv")
+DEFAULT_GENERATORS = ("random", "sentence")
 RATE_RANGE = (0.7, 1.4)
 SPEAKER_DIR = "speakers"
 SPEAKERS_JSON = "speakers.json"
@@ -48,7 +51,7 @@ class MultiPlan:
     """What a multi-speaker corpus is made of (stored in corpus.json, checked on resume)."""
 
     speakers: tuple[str, ...]
-    generators: tuple[str, ...] = GENERATORS
+    generators: tuple[str, ...] = DEFAULT_GENERATORS
     held_out_generators: tuple[str, ...] = ()
     rate_range: tuple[float, float] = RATE_RANGE
 
@@ -97,7 +100,7 @@ def generators_for(plan: MultiPlan, spec: SpeakerSpec) -> tuple[str, ...]:
 
 def plan_utterance(plan: MultiPlan, seed: int, index: int, target_duration_s: float = 2.0) -> UtterancePlan:
     """Speaker, generator, rate, script and F0 of utterance ``index`` (deterministic)."""
-    from artic_sim.corpora import vtl_prosody, vtl_script, vtl_sentences
+    from artic_sim.corpora import vtl_prosody, vtl_script, vtl_sentences, vtl_vcv
 
     spec = speaker_of(plan, index)
     gens = generators_for(plan, spec)
@@ -108,8 +111,10 @@ def plan_utterance(plan: MultiPlan, seed: int, index: int, target_duration_s: fl
     if generator == "random":
         script = vtl_script.random_script(rng, target_duration_s * rate)
         prosody = vtl_prosody.random_prosody(rng, vtl_script.script_duration_s(script))
-    else:
+    elif generator == "sentence":
         script, prosody = vtl_sentences.sentence_script(rng, target_duration_s * rate)
+    else:
+        script, prosody = vtl_vcv.vcv_script(rng, target_duration_s * rate)
     script, prosody = vtl_prosody.scale_rate(script, prosody, rate)
     return UtterancePlan(int(index), spec, generator, round(rate, 4), script, prosody)
 

@@ -160,6 +160,33 @@ def test_sentence_scripts_are_deterministic_valid_and_differ_from_random_syllabl
     assert sum(clusters(s) for s, _ in sentences) > 2 * sum(clusters(s) for s in randoms)
 
 
+def test_vcv_scripts_are_deterministic_valid_and_differ_from_both_generators():
+    from artic_sim.corpora import vtl_vcv
+
+    rng = lambda i: np.random.default_rng([5, i])  # noqa: E731
+    a, fa = vtl_vcv.vcv_script(rng(1))
+    assert (a, fa) == vtl_vcv.vcv_script(rng(1)) and a != vtl_vcv.vcv_script(rng(2))[0]
+    items = [vtl_vcv.vcv_script(rng(i)) for i in range(60)]
+    for script, f0 in items:
+        assert {p for p, _ in script if p} <= set(vtl_script.PHONES)
+        assert script[0][0] == "" and script[-1][0] == "" and vtl_script.script_duration_s(script) >= 2.0
+        assert sum(d for d, _, _ in f0) == pytest.approx(vtl_script.script_duration_s(script), abs=1e-3)
+        assert f0[-1][1] < 0
+        # every item between pauses is "@ V C(C) V"
+        words = " ".join(p if p else "|" for p, _ in script).split("|")
+        for w in filter(str.strip, words):
+            ph = w.split()
+            assert ph[0] == "@" and ph[1] in vtl_vcv.OUTER_VOWELS and ph[-1] in vtl_vcv.OUTER_VOWELS and 4 <= len(ph) <= 5
+    vv, _, vc, _ = _stats([s for s, _ in items])
+    rv, _, rc, _ = _stats([vtl_script.random_script(rng(i)) for i in range(60)])
+    sv, _, sc, _ = _stats([vtl_sentences.sentence_script(rng(i))[0] for i in range(60)])
+    assert vc > 1.1 * max(rc, sc)  # held consonants
+    assert vv > sv  # long, level vowels (the carrier schwa included)
+    plan = vtl_multi.MultiPlan(speakers=("jd3",), generators=("vcv",))
+    assert vtl_multi.plan_utterance(plan, 5, 3).generator == "vcv"
+    assert vtl_multi.MultiPlan(speakers=("jd3",)).generators == ("random", "sentence")
+
+
 def test_phrase_final_lengthening():
     syl = [("k", 0.05), ("a:", 0.16), ("n", 0.06)]
     assert vtl_sentences._lengthen(syl) == [("k", 0.05), ("a:", 0.24), ("n", 0.09)]

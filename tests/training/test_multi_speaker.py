@@ -166,6 +166,33 @@ def test_logmel_conv_bigru_trains_on_speakers_and_reads_wavs(corpus, trained, tm
 
 
 @pytest.mark.slow
+def test_degraded_evaluation_is_deterministic_and_scores_other_audio(corpus, trained, tmp_path):
+    """--degrade scores the same frames on one seeded degraded copy of each utterance's audio:
+    the same report twice, a different (here: worse) one than on clean audio, targets equal."""
+    from artic_sim.training.evaluation import UtteranceSet, run_evaluation
+    from artic_sim.training.data import open_training_corpus
+    from artic_sim.speech.spectral import FeatureSpec
+
+    root, _ = trained
+    room = {"reverb": {"p": 1.0, "rt60_s": [0.5, 0.8]}, "noise": {"p": 1.0, "snr_db": [5.0, 8.0], "kinds": ["white"]},
+            "telephone": {"p": 0.0}, "codec": {"p": 0.0}, "tilt": {"p": 0.0}, "vtlp": {"p": 0.0}}
+    kw = dict(skip_linear=True)
+    clean = run_evaluation(root / "net", corpus, "test", tmp_path / "c.json", tmp_path / "c.png", **kw)
+    a = run_evaluation(root / "net", corpus, "test", tmp_path / "a.json", tmp_path / "a.png", degrade=room, **kw)
+    b = run_evaluation(root / "net", corpus, "test", tmp_path / "b.json", tmp_path / "b.png", degrade=room, **kw)
+    assert a["models"]["model"]["mean_rmse_cm"] == b["models"]["model"]["mean_rmse_cm"]
+    assert a["models"]["model"]["mean_rmse_cm"] > clean["models"]["model"]["mean_rmse_cm"]
+    assert a["degrade"] == room and clean["degrade"] == {}
+    c = open_training_corpus(corpus)
+    spec = FeatureSpec(kind="logmel", n_bands=24, utterance_norm=True)
+    names = c.utterances("test")
+    u_clean, u_room = UtteranceSet(c, names).get(spec), UtteranceSet(c, names, degrade=room).get(spec)
+    for x, y in zip(u_clean, u_room):
+        np.testing.assert_array_equal(x.ema_cm, y.ema_cm)
+        assert x.features.shape == y.features.shape and not np.allclose(x.features, y.features)
+
+
+@pytest.mark.slow
 def test_bundle_default_keeps_the_dnn_and_baselines(corpus, trained, tmp_path):
     import shutil
 
