@@ -14,6 +14,12 @@ format) and, while it runs, ``out_dir/checkpoint/`` (state.json + safetensors, w
 every epoch; ``resume=True`` continues from it). Deterministic on CPU for a seed: every
 random draw comes from generators seeded from ``config["seed"]`` (shuffles are re-seeded
 per epoch, so a resumed run draws what an uninterrupted one would).
+
+Under ``torchrun`` the fine-tuning is data-parallel (``artic_sim.training.distributed``):
+each rank trains on its share of every global batch of ``world_size x batch_size`` pieces,
+rank 0 alone logs, validates (its score broadcast, so every rank stops at the same epoch),
+pre-trains a DBN (DDP then hands its weights to the other ranks), and writes the checkpoint
+and the model folder.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import torch
 
 from artic_sim.conventions import EMA_CHANNELS, N_EMA, N_TARGET
 from artic_sim.errors import ArticError, DataError
-from artic_sim.training import networks
+from artic_sim.training import distributed, networks
 from artic_sim.training.data import (FrameSet, Utterance, check_shapes, fit_normaliser, frame_set, load_split,
                            measured_targets_cm, targets_cm)
 from artic_sim.training.rbm import RBM, RBMConfig
@@ -113,10 +119,12 @@ def pick_device(name: str = "auto") -> torch.device:
 # ----------------------------------------------------------------------------- checkpoints
 
 class Checkpoint:
-    """``DIR/checkpoint/``: state.json and named safetensors files, each replaced atomically."""
+    """``DIR/checkpoint/``: state.json and named safetensors files, each replaced atomically.
+    ``write=False`` (the ranks other than 0): read, never written."""
 
-    def __init__(self, out_dir: Path):
+    def __init__(self, out_dir: Path, write: bool = True):
         self.dir = Path(out_dir) / "checkpoint"
+        self.write = write
 
     def state(self) -> dict | None:
         p = self.dir / "state.json"
@@ -127,6 +135,8 @@ class Checkpoint:
 
         from artic_sim.inversion.predict import write_json_atomic
 
+        if not self.write:
+            return
         self.dir.mkdir(parents=True, exist_ok=True)
         for name, ts in tensors.items():
             tmp = self.dir / f".{name}.tmp"
@@ -184,6 +194,10 @@ def rmse_cm_static(pred_norm: torch.Tensor, data: FrameSet, out_norm) -> tuple[f
 
 
 # ----------------------------------------------------------------------------- fitting
+
+def _quiet(msg: str) -> None:
+    pass
+
 
 def _log(msg: str, log: Optional[Callable[[str], None]]) -> None:
     (log or (lambda m: print(m, file=sys.stderr, flush=True)))(msg)
@@ -247,19 +261,95 @@ def _sequence_batches(data: FrameSet, chunk: int, batch: int, gen: torch.Generat
         yield [pieces[j] for j in order[s : s + batch]]
 
 
+def _zero_loss(model, width: int, sequence: bool, device) -> torch.Tensor:
+    """A zero loss through every parameter (a rank with an empty share of a batch)."""
+    x = torch.zeros((1, 1, width) if sequence else (1, width), device=device)
+    return model(x).sum() * 0.0
+
+
+def _sequence_epoch(model, opt, train: FrameSet, f: dict, gen, device, ctx, width: int) -> tuple[float, float]:
+    """One epoch of the sequence networks on this rank's share of every global batch; the loss
+    is normalised by the global batch's measured frames (so the ranks' averaged gradients are
+    one process's). Returns (sum of per-frame losses, frames) on this rank."""
+    total, count = 0.0, 0.0
+    bs = int(f["batch_size"])
+    measured_before = np.concatenate([[0], np.cumsum(train.measured.cpu().numpy())])
+    for pieces in _sequence_batches(train, int(f.get("chunk_frames") or 0), bs * ctx.world_size, gen):
+        n_global = int(sum(measured_before[e] - measured_before[s] for s, e in pieces))
+        mine = distributed.shard(pieces, ctx)
+        if mine:
+            lengths = torch.tensor([e - s for s, e in mine])
+            x = torch.nn.utils.rnn.pad_sequence(
+                [train.inputs(torch.arange(s, e, device=train.features.device)) for s, e in mine], batch_first=True)
+            y = torch.nn.utils.rnn.pad_sequence([train.targets[s:e] for s, e in mine], batch_first=True)
+            measured = torch.nn.utils.rnn.pad_sequence([train.measured[s:e] for s, e in mine], batch_first=True)
+            mask = ((torch.arange(x.shape[1])[None, :] < lengths[:, None]) & measured.cpu()).to(device)
+            pred = model(x.to(device), lengths)
+            loss_sum = (((pred - y.to(device)) ** 2).mean(-1) * mask).sum()
+            total += float(loss_sum.detach())
+            count += int(mask.sum())
+        else:
+            loss_sum = _zero_loss(model, width, True, device)
+        _step(model, opt, loss_sum * ctx.world_size / max(n_global, 1), f)
+    return total, count
+
+
+def _frame_epoch(model, opt, train: FrameSet, rows_all, f: dict, gen, device, ctx, width: int) -> tuple[float, float]:
+    """One epoch of the frame networks (MSE over the global batch), as :func:`_sequence_epoch`."""
+    total, count = 0.0, 0.0
+    bs = int(f["batch_size"]) * ctx.world_size
+    order = rows_all[torch.randperm(len(rows_all), generator=gen).to(rows_all.device)]
+    for s in range(0, len(order), bs):
+        batch = order[s : s + bs]
+        rows = batch[ctx.rank :: ctx.world_size] if ctx.distributed else batch
+        if len(rows):
+            pred = model(train.inputs(rows).to(device))
+            loss_sum = ((pred - train.targets[rows].to(device)) ** 2).mean(-1).sum()
+            total += float(loss_sum.detach())
+            count += len(rows)
+        else:
+            loss_sum = _zero_loss(model, width, False, device)
+        _step(model, opt, loss_sum * ctx.world_size / len(batch), f)
+    return total, count
+
+
+def _step(model, opt, loss: torch.Tensor, f: dict) -> None:
+    opt.zero_grad()
+    loss.backward()  # under DDP: gradients averaged over the ranks here
+    if f.get("grad_clip"):
+        torch.nn.utils.clip_grad_norm_(model.parameters(), float(f["grad_clip"]))
+    opt.step()
+
+
+def _make_optimizer(f: dict, net) -> torch.optim.Optimizer:
+    if f["optimizer"] == "sgd":
+        return torch.optim.SGD(net.parameters(), lr=float(f["learning_rate"]), momentum=float(f["momentum"]))
+    if f["optimizer"] == "adam":
+        return torch.optim.Adam(net.parameters(), lr=float(f["learning_rate"]))
+    raise ArticError(f"unknown optimizer {f['optimizer']!r}")
+
+
+def _stop_reason(f: dict, epoch: int, best_epoch: int, t_start: float, ctx) -> str | None:
+    """Why fine-tuning stops before this epoch (rank 0's verdict on every rank), or None."""
+    reason = None
+    if epoch - best_epoch > int(f["patience"]) and best_epoch >= 0:
+        reason = f"early stop: no validation improvement for {f['patience']} epochs"
+    elif f.get("max_seconds") and time.time() - t_start > float(f["max_seconds"]):
+        reason = f"stop: time budget of {f['max_seconds']} s spent"
+    if distributed.from_main(1.0 if reason else 0.0, ctx):
+        return reason or "stop: rank 0 stopped"
+    return None
+
+
 def finetune(cfg: dict, net: torch.nn.Module, train: FrameSet, valid: FrameSet, out_norm, device,
-             ckpt: Checkpoint, log=None) -> dict:
-    """Back-propagation with early stopping on validation RMSE (cm); resumable per epoch.
-    Leaves the best-on-validation weights in net; returns the training history."""
+             ckpt: Checkpoint, log=None, ctx: distributed.Context = distributed.SINGLE) -> dict:
+    """Back-propagation with early stopping on validation RMSE (cm); resumable per epoch;
+    data-parallel over ctx's ranks. Leaves the best-on-validation weights in net; returns the
+    training history."""
     f = cfg["finetune"]
     kind = cfg["kind"]
     lr0 = float(f["learning_rate"])
-    if f["optimizer"] == "sgd":
-        opt = torch.optim.SGD(net.parameters(), lr=lr0, momentum=float(f["momentum"]))
-    elif f["optimizer"] == "adam":
-        opt = torch.optim.Adam(net.parameters(), lr=lr0)
-    else:
-        raise ArticError(f"unknown optimizer {f['optimizer']!r}")
+    opt = _make_optimizer(f, net)
     state = ckpt.state() or {}
     ft = state.get("finetune")
     history, best, best_epoch, start = [], math.inf, -1, 0
@@ -270,56 +360,29 @@ def finetune(cfg: dict, net: torch.nn.Module, train: FrameSet, valid: FrameSet, 
         _log(f"resumed fine-tuning at epoch {start + 1} (best validation RMSE {best:.4f} cm)", log)
     best_state = ({k: v.to(device) for k, v in ckpt.tensors("best").items()} if best_epoch >= 0
                   else {k: v.clone() for k, v in net.state_dict().items()})
+    model = distributed.wrap(net, ctx, device)
     stride = max(1, int(cfg.get("frame_stride") or 1))
     rows_all = train.measured_rows(torch.arange(0, train.n_frames, stride, device=train.features.device))
-    bs = int(f["batch_size"])
+    width = int(train.inputs(torch.arange(1, device=train.features.device)).shape[-1])
     t_start = time.time()
-    loss_fn = torch.nn.MSELoss()
     for epoch in range(start, int(f["epochs"])):
-        if epoch - best_epoch > int(f["patience"]) and best_epoch >= 0:
-            _log(f"early stop: no validation improvement for {f['patience']} epochs", log)
-            break
-        if f.get("max_seconds") and time.time() - t_start > float(f["max_seconds"]):
-            _log(f"stop: time budget of {f['max_seconds']} s spent", log)
+        reason = _stop_reason(f, epoch, best_epoch, t_start, ctx)
+        if reason:
+            _log(reason, log)
             break
         for g in opt.param_groups:
             g["lr"] = lr0 * float(f["lr_decay"]) ** epoch
         gen = torch.Generator().manual_seed(int(cfg["seed"]) * 7777 + epoch)
         n_aug = train.draw_variants(float((cfg.get("augment") or {}).get("probability", 0.0)), gen)
-        net.train()
-        t0, total, count = time.time(), 0.0, 0
+        model.train()
+        t0 = time.time()
         if kind in networks.SEQUENCE_KINDS:
-            for pieces in _sequence_batches(train, int(f.get("chunk_frames") or 0), bs, gen):
-                lengths = torch.tensor([e - s for s, e in pieces])
-                x = torch.nn.utils.rnn.pad_sequence(
-                    [train.inputs(torch.arange(s, e, device=train.features.device)) for s, e in pieces], batch_first=True)
-                y = torch.nn.utils.rnn.pad_sequence([train.targets[s:e] for s, e in pieces], batch_first=True)
-                measured = torch.nn.utils.rnn.pad_sequence([train.measured[s:e] for s, e in pieces], batch_first=True)
-                mask = ((torch.arange(x.shape[1])[None, :] < lengths[:, None]) & measured.cpu()).to(device)
-                pred = net(x.to(device), lengths)
-                loss = (((pred - y.to(device)) ** 2).mean(-1) * mask).sum() / mask.sum()
-                opt.zero_grad()
-                loss.backward()
-                if f.get("grad_clip"):
-                    torch.nn.utils.clip_grad_norm_(net.parameters(), float(f["grad_clip"]))
-                opt.step()
-                total += float(loss.detach()) * int(mask.sum())
-                count += int(mask.sum())
+            total, count = _sequence_epoch(model, opt, train, f, gen, device, ctx, width)
         else:
-            order = rows_all[torch.randperm(len(rows_all), generator=gen).to(rows_all.device)]
-            for s in range(0, len(order), bs):
-                rows = order[s : s + bs]
-                x = train.inputs(rows).to(device)
-                y = train.targets[rows].to(device)
-                loss = loss_fn(net(x), y)
-                opt.zero_grad()
-                loss.backward()
-                if f.get("grad_clip"):
-                    torch.nn.utils.clip_grad_norm_(net.parameters(), float(f["grad_clip"]))
-                opt.step()
-                total += float(loss.detach()) * len(rows)
-                count += len(rows)
-        val_rmse, _ = rmse_cm_static(predict_frames_norm(net, valid, kind), valid, out_norm)
+            total, count = _frame_epoch(model, opt, train, rows_all, f, gen, device, ctx, width)
+        total, count = distributed.all_sum([total, count], ctx)
+        val_rmse = rmse_cm_static(predict_frames_norm(net, valid, kind), valid, out_norm)[0] if ctx.is_main else 0.0
+        val_rmse = distributed.from_main(val_rmse, ctx)
         seconds = time.time() - t0
         history.append({"epoch": epoch + 1, "loss": total / max(count, 1), "validation_rmse_cm": val_rmse,
                         "seconds": seconds, "frames_per_s": count / max(seconds, 1e-9), "augmented_utterances": n_aug})
@@ -440,14 +503,17 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     from artic_sim.training.networks import save_model
 
     cfg = merge_config(cfg)
-    dev = pick_device(device)
+    ctx, dev = distributed.setup(device)
+    if not ctx.is_main:
+        log = _quiet
     torch.manual_seed(int(cfg["seed"]))
     out_dir = Path(out_dir)
-    ckpt = Checkpoint(out_dir)
-    if not resume and ckpt.state() is not None:
+    ckpt = Checkpoint(out_dir, write=ctx.is_main)
+    if ctx.is_main and not resume and ckpt.state() is not None:
         import shutil
 
         shutil.rmtree(ckpt.dir)
+    distributed.barrier(ctx)
     from artic_sim.speech.spectral import prepare_input
 
     spec = feature_spec(cfg)
@@ -470,6 +536,7 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     dropped = (train.n_frames - train.n_measured, valid.n_frames - valid.n_measured)
     _log(f"training {cfg['kind']} {arch} on {train.n_frames} frames ({len(train_utts)} utterances), "
          f"validating on {valid.n_frames} frames ({len(valid_utts)}), device {dev}"
+         + (f", {ctx.world_size} ranks (batch_size per rank)" if ctx.distributed else "")
          + (f"; left out of the loss as not measured (NaN EMA or its deltas): {dropped[0]} training, "
             f"{dropped[1]} validation frames" if any(dropped) else ""), log)
     t0 = time.time()
@@ -477,10 +544,10 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     if cfg["kind"] == "linear":
         fit_linear(cfg, net, train, dev)
     else:
-        if cfg["kind"] == "dnn":
+        if cfg["kind"] == "dnn" and ctx.is_main:  # the other ranks get its weights from DDP
             rbms = pretrain(cfg, train, dev, ckpt, log)
             net.load_rbm_weights(rbms)
-        result = finetune(cfg, net, train, valid, out_norm, dev, ckpt, log)
+        result = finetune(cfg, net, train, valid, out_norm, dev, ckpt, log, ctx)
     train_seconds = time.time() - t0  # this run (a resumed run counts from its restart)
     state = ckpt.state() or {}
     # all runs of this model: every pre-training and fine-tuning epoch, resumed or not (a
@@ -513,7 +580,11 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
                                    "rmse_cm": dict(zip(EMA_CHANNELS, map(float, val_per))),
                                    "mean_rmse_cm_mlpg": mlpg_choice["validation_rmse_cm"]["with"]}},
     }
-    save_model(out_dir, net, config)
+    if ctx.distributed:
+        config["training"]["world_size"] = ctx.world_size
+    if ctx.is_main:
+        save_model(out_dir, net, config)
+    distributed.barrier(ctx)
     _log(f"wrote {out_dir}: validation RMSE {val_rmse:.4f} cm (with MLPG {mlpg_choice['validation_rmse_cm']['with']:.4f}, "
          f"MLPG {'on' if mlpg_choice['enabled'] else 'off'}), {train_seconds:.0f} s", log)
     return config

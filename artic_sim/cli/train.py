@@ -1,8 +1,11 @@
-"""``artic train``: train an inversion network (DNN, ANN, BiGRU, conv-BiGRU or linear) on a corpus."""
+"""``artic train``: train an inversion network (DNN, ANN, BiGRU, conv-BiGRU, TCN or linear) on a corpus.
+
+Under ``torchrun --nproc_per_node N`` it trains data-parallel (``artic_sim.training.distributed``;
+recipes/ddp/README.md): rank 0 logs, prints and writes OUT."""
 
 from __future__ import annotations
 
-HELP = "train an inversion model (DBN-pretrained DNN, ANN, BiGRU, conv-BiGRU or linear) on a corpus"
+HELP = "train an inversion model (DBN-pretrained DNN, ANN, BiGRU, conv-BiGRU, TCN or linear) on a corpus"
 
 
 def add_arguments(parser) -> None:
@@ -44,8 +47,14 @@ def run(args) -> int:
         for k, v in _pairs(args.exclude, "--exclude").items():
             ex.setdefault(k, []).append(v)
         cfg["exclude"] = ex
+    from artic_sim.training import distributed
+
     config = train(cfg, args.corpus, args.out, device=args.device, resume=args.resume,
                    allow_partial=args.partial)
+    ctx = distributed.from_environment()
+    distributed.shutdown(ctx)
+    if not ctx.is_main:
+        return 0
     m = config["metrics"]["validation"]
     print(f"{args.out}: {config['architecture']['kind']}, validation RMSE {m['mean_rmse_cm']:.4f} cm "
           f"(with MLPG {m['mean_rmse_cm_mlpg']:.4f}; MLPG {'on' if config['mlpg']['enabled'] else 'off'})")
