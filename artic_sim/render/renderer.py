@@ -246,14 +246,33 @@ class Renderer:
         Pieces are drawn merged per body and colour: a merged mesh counts when any of its
         pieces is named."""
         wanted = set(names)
+        return self._mask(lambda g: bool(wanted & set(g.names)), lambda k: False, view)
+
+    def part_mask(self, parts: Sequence[str], view: int = 0) -> np.ndarray:
+        """Where the parts ``parts`` (``artic_sim.render.meshes.PARTS``: rigid pieces and
+        deforming surfaces alike) are visible in ``view`` at the current state: (height,
+        width) bool (call after :meth:`set_state`)."""
+        wanted = set(parts)
+        part_of = {p.name: p.part for p in self.meshes.rigid}
+        deform = self.meshes.deformable_parts()
+        return self._mask(lambda g: any(part_of[n] in wanted for n in g.names),
+                          lambda k: deform[k] in wanted, view, markers=False)
+
+    def _mask(self, group_wanted, deform_wanted, view: int, markers: bool = True
+              ) -> np.ndarray:
+        """A segmentation render of ``view``: True where a wanted rigid group or deforming
+        surface (its index) is the nearest surface; the coil and target markers never
+        count, and hide what is behind them only where ``markers``."""
         cam = self.cameras[view]
         seg = {}
         for g in self._groups:
             if cam.cutaway and g.cut is False:
                 continue
             node = g.cut if (cam.cutaway and g.cut) else g.full
-            seg[node] = (255, 255, 255) if wanted & set(g.names) else (0, 0, 64)
-        for node in self._deform_nodes + self._marker_nodes:
+            seg[node] = (255, 255, 255) if group_wanted(g) else (0, 0, 64)
+        for k, node in enumerate(self._deform_nodes):
+            seg[node] = (255, 255, 255) if deform_wanted(k) else (0, 0, 64)
+        for node in self._marker_nodes if markers else ():
             seg[node] = (0, 0, 64)
         color = self._render_camera(cam, flags=self._pyrender.RenderFlags.SEG,
                                     seg_node_map=seg)

@@ -44,6 +44,7 @@ BACKGROUND_RGB = (0.12, 0.13, 0.16)
 # coil and target markers: icospheres of 80 triangles (a few pixels across; 320 triangles
 # each, 12 markers a view, were a quarter of the triangles set up per view)
 MARKER_SUBDIVISIONS = 1
+FACE_SPAN = 0.6  # the face view's half-extent, in units of the lips' width
 
 
 @dataclass(frozen=True)
@@ -97,12 +98,14 @@ def default_camera(name: str, meshes: ArticulatorMeshes, aspect: float,
         eye = centre + np.array([dist, 0.0, 0.0])
         return Camera(name, look_at(eye, centre), yfov_rad, cutaway=False)
     if name == "three_quarter":
+        # the face view: the mouth (lips, incisors, chin) from the front-right, tight
+        # enough that a millimetre of lip aperture is a few pixels
         front = verts.get("lips", allv)
         flo, fhi = front.min(axis=0), front.max(axis=0)
-        target = 0.5 * (flo + fhi) - np.array([0.25 * (hi[0] - lo[0]), 0.0, 0.0])
-        span = max(fhi[1] - flo[1], 0.5 * (hi[2] - lo[2]), 1e-3)
-        dist = _fit_distance(0.9 * span, 0.9 * span, yfov_rad, aspect)
-        az, el = np.deg2rad(-40.0), np.deg2rad(8.0)
+        target = 0.5 * (flo + fhi)
+        span = max(FACE_SPAN * (fhi[1] - flo[1]), 1e-3)
+        dist = _fit_distance(span, span, yfov_rad, aspect)
+        az, el = np.deg2rad(-35.0), np.deg2rad(8.0)
         direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
         return Camera(name, look_at(target + dist * direction, target), yfov_rad, cutaway=False)
     raise RenderError(f"unknown view {name!r}; choose from {', '.join(VIEWS)}")

@@ -1,0 +1,99 @@
+"""The video is legible: the model fitted to VocalTractLab's /a/ /i/ /u/ /m/, drawn in the
+video's own layout, differs between postures by a stated number of pixels in the measures
+of artic_sim.render.legibility (lip aperture in the face view, tongue dorsum height and
+frontness in the cutaway), and matches a reference image.
+
+Stated differences, in a 480 x 240 frame (cutaway 288 x 240, face view 192 x 240):
+every pair of postures differs by at least PAIR_MIN_PX in one measure; /m/'s lips are
+closed (aperture 0) and /a/'s open (at least A_APERTURE_MIN_PX); /i/'s dorsum is at least
+I_FRONTER_THAN_A_PX further forward than /a/'s. Regenerate the reference after an
+intended change of the model or the look with
+``ARTIC_REGEN_REFERENCE=1 python3 -m pytest tests/render/test_legibility.py``.
+"""
+
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.gl, pytest.mark.skipif(
+    importlib.util.find_spec("vocaltractlab_cython") is None,
+    reason="needs vocaltractlab_cython (the postures are fits of its shapes)")]
+
+FRAME = (480, 240)
+PAIR_MIN_PX = 5
+A_APERTURE_MIN_PX = 2
+I_FRONTER_THAN_A_PX = 10
+REFERENCE = Path(__file__).parents[1] / "data" / "render_vowels_ref.png"
+REF_MEAN_ABS_TOL = 5.0
+REF_OUTLIER_FRACTION_TOL = 0.04
+
+
+@pytest.fixture(scope="module")
+def drawn():
+    from artic_sim.articulator.model import ArticulatorModel
+    from artic_sim.render import legibility
+    from artic_sim.render.layout import Panels, frame_layout
+
+    art = ArticulatorModel.load()
+    postures = legibility.vtl_postures(art)
+    panels = Panels(art, frame_layout(*FRAME, ("midsagittal", "three_quarter"), ("fit",),
+                                      strip=False), msaa_samples=0)
+    try:
+        measures = {n: legibility.measure_panels(panels, q) for n, q in postures.items()}
+        frames = {n: panels.draw([q], None) for n, q in postures.items()}
+    finally:
+        panels.close()
+    return measures, frames
+
+
+def test_every_pair_of_postures_differs_by_the_stated_pixels(drawn):
+    from artic_sim.render.legibility import pair_differences
+
+    measures, _ = drawn
+    diffs = pair_differences(measures)
+    assert len(diffs) == 6
+    assert min(diffs.values()) >= PAIR_MIN_PX, (diffs, measures)
+
+
+def test_lips_close_for_m_and_open_for_a_and_i_is_fronter(drawn):
+    m, _ = drawn
+    assert m["m"].lip_aperture_px == 0 and m["a"].lip_aperture_px >= A_APERTURE_MIN_PX, m
+    assert m["i"].dorsum_front_px - m["a"].dorsum_front_px >= I_FRONTER_THAN_A_PX, m
+
+
+def test_measures_read_masks_as_stated():
+    """The measures on hand-made masks: a 4-pixel gap between two lip bands; a dorsum whose
+    top is 5 rows high over columns 6-8."""
+    from artic_sim.render.legibility import dorsum_px, lip_aperture_px
+
+    lips = np.zeros((20, 10), bool)
+    lips[3:7], lips[11:15] = True, True
+    assert lip_aperture_px(lips, 5) == 4
+    lips[7:11] = True
+    assert lip_aperture_px(lips, 5) == 0
+    tongue = np.zeros((20, 12), bool)
+    tongue[10:] = True
+    tongue[5:, 6:9] = True
+    assert dorsum_px(tongue, (2, 10)) == (15, 7.0)
+    assert dorsum_px(tongue, (0, 4)) == (10, 2.0)  # flat: the band's middle
+
+
+def test_postures_match_the_reference_image(drawn):
+    from PIL import Image
+
+    _, frames = drawn
+    image = np.concatenate([frames[n][::2, ::2] for n in ("a", "i", "u", "m")], axis=0)
+    if os.environ.get("ARTIC_REGEN_REFERENCE") == "1":
+        Image.fromarray(image).save(REFERENCE)
+    ref = np.asarray(Image.open(REFERENCE).convert("RGB"))
+    assert ref.shape == image.shape
+    diff = np.abs(ref.astype(int) - image.astype(int))
+    assert diff.mean() < REF_MEAN_ABS_TOL
+    assert (diff.max(axis=2) > 48).mean() < REF_OUTLIER_FRACTION_TOL
+    swapped = np.concatenate([frames[n][::2, ::2] for n in ("i", "a", "m", "u")], axis=0)
+    sdiff = np.abs(ref.astype(int) - swapped.astype(int))  # the tolerance would catch that
+    assert sdiff.mean() >= REF_MEAN_ABS_TOL or (sdiff.max(axis=2) > 48).mean() >= \
+        REF_OUTLIER_FRACTION_TOL
