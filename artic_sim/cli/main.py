@@ -34,6 +34,7 @@ SUBCOMMANDS: dict[str, str] = {
     "view": "view",
     "animate": "animate",
     "adapt": "adapt",
+    "stream": "stream",
 }
 
 

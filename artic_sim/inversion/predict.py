@@ -138,7 +138,12 @@ class InversionModel:
         True smooths with MLPG over the predicted statics and deltas, False takes the statics.
         The config's output affine map, when it has one, is applied last.
         """
-        targets = self.predict_targets_cm(features, source)
+        return self.ema_from_targets_cm(self.predict_targets_cm(features, source), use_mlpg)
+
+    def ema_from_targets_cm(self, targets: np.ndarray, use_mlpg: Optional[bool] = None) -> np.ndarray:
+        """Predicted targets (T, 36) cm -> (T, 12) float32 EMA cm: MLPG or the statics, then
+        the output affine map (the end of :meth:`predict_ema_cm`; frame by frame without
+        MLPG, as ``artic_sim.stream`` uses it)."""
         if use_mlpg is None:
             use_mlpg = self.mlpg_enabled
         if use_mlpg:
