@@ -51,6 +51,10 @@ def add_arguments(parser) -> None:
                              "DIR/viewer.html (plays it with the speech in a browser)")
     parser.add_argument("--no-plots", action="store_true",
                         help="skip coil_trajectories.svg and activations.svg")
+    parser.add_argument("--block-seconds", type=float, default=30.0, metavar="S",
+                        help="process the input S seconds at a time, each block with the "
+                             "context it needs (memory does not grow with the input's "
+                             "length; default 30; 0: the whole input at once)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
                         help="with several inputs: N worker processes (default 1)")
     parser.add_argument("--force", action="store_true", help="replace an existing DIR")
@@ -117,6 +121,7 @@ def run(args) -> int:
         views=tuple(v.strip() for v in args.views.split(",") if v.strip()),
         force=bool(args.force),
         progress=not args.quiet,
+        block_frames=_block_frames(args.block_seconds),
     )
     if batch:
         return _run_batch(args, options)
@@ -143,3 +148,13 @@ def _run_batch(args, options) -> int:
                          jobs=args.jobs, on_item=report)
     print(summary_table(items, time.perf_counter() - t0))
     return 0 if all(it.status == "ok" for it in items) else 2
+
+
+def _block_frames(seconds: float):
+    """--block-seconds as 200 Hz frames (None: the whole input at once)."""
+    from artic_sim.conventions import FRAME_RATE_HZ
+    from artic_sim.errors import DataError
+
+    if not seconds >= 0:
+        raise DataError(f"--block-seconds must be 0 or more, got {seconds}")
+    return max(1, int(round(seconds * FRAME_RATE_HZ))) if seconds > 0 else None

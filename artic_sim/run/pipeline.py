@@ -21,7 +21,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from artic_sim.conventions import COILS, FRAME_RATE_HZ, N_EMA, VIDEO_FPS, VIEWS
+from artic_sim.conventions import FRAME_RATE_HZ, N_EMA, VIDEO_FPS, VIEWS
 from artic_sim.io.ema import read_ema_cm
 from artic_sim.errors import DataError, OutputError
 
@@ -36,7 +36,7 @@ class StageTimer:
 
     def __init__(self, progress: bool = True, stream=None):
         self.seconds: dict[str, float] = {}
-        self.progress = progress
+        self.progress_bars = progress
         self.stream = sys.stderr if stream is None else stream
 
     @contextmanager
@@ -45,7 +45,7 @@ class StageTimer:
         """Time the block; yields a tqdm bar (``update(n)``) of ``total`` steps (1 if None).
 
         ``show=False``: time it (added to the stage's seconds) without a bar of its own."""
-        if self.progress and show:
+        if self.progress_bars and show:
             from tqdm import tqdm
 
             bar = tqdm(total=1 if total is None else total, desc=f"{name:>11}", unit=unit,
@@ -61,6 +61,22 @@ class StageTimer:
                 bar.update(1)
         finally:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+            bar.close()
+
+    @contextmanager
+    def progress(self, name: str, total: int, unit: str = "it"):
+        """A progress bar of ``total`` steps for work timed by other stages (none: --quiet)."""
+        if not self.progress_bars:
+            yield _NoBar()
+            return
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"{name:>11}", unit=unit, file=self.stream, leave=True,
+                   bar_format="{desc}: {percentage:3.0f}%|{bar:24}| {n_fmt}/{total_fmt} "
+                              "[{elapsed}]")
+        try:
+            yield bar
+        finally:
             bar.close()
 
     @property
@@ -127,9 +143,13 @@ def analytic_stage(ema_cm: np.ndarray, articulator, calibration):
 
 
 def fit_stage(articulator, targets_m: np.ndarray, initial_qpos: Optional[np.ndarray] = None,
-              on_frame=None):
+              on_frame=None, carry=None):
     """Muscle activations fitted to the targets (T, 6, 3) m: a ``FitResult``
-    (``on_frame(k, activations, qpos)`` after each frame: see ``fit_activations``)."""
+    (``on_frame(k, activations, qpos)`` after each frame: see ``fit_activations``); with
+    ``carry`` (an ``artic_sim.run.chunked_fit.BlockFit``), the next block of a long input,
+    warm-started from the block before: a ``FitBlock``."""
+    if carry is not None:
+        return carry.fit(targets_m, initial_qpos, on_frame)
     from artic_sim.fit import fit_activations
 
     return fit_activations(articulator, targets_m, initial_qpos=initial_qpos, on_frame=on_frame)
@@ -293,6 +313,8 @@ class AnimateOptions:
     views: tuple = ("midsagittal", "three_quarter")
     force: bool = False
     progress: bool = True
+    # frames per block (artic_sim.run.blocks); None or 0: the whole input as one block
+    block_frames: Optional[int] = 6000
 
 
 @dataclass
@@ -353,12 +375,6 @@ def _make_tmp_dir(out_dir: Path) -> Path:
     return tmp
 
 
-def _save_npy(path: Path, arr) -> None:
-    from artic_sim.io.atomic import save_npy
-
-    save_npy(path, np.asarray(arr))
-
-
 def _coils_to_ema(calibration, coils_m: np.ndarray) -> np.ndarray:
     return np.asarray(calibration.model_to_ema_cm(coils_m), dtype=np.float64)
 
@@ -368,137 +384,41 @@ def _coil_positions_of_qpos(articulator, qpos: np.ndarray) -> np.ndarray:
 
 
 def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> AnimateResult:
-    """Run every stage on ``in_path`` (a (T, 41) .npy or a .wav) and write ``out_dir``.
+    """Run every stage on ``in_path`` (a (T, D) features .npy or audio) and write ``out_dir``.
 
-    Inputs are all checked before any work (and before anything is written); outputs go to
-    a temporary folder that replaces ``out_dir`` at the end. With video, the video's set-up
-    runs in a background worker started before the inversion (``artic_sim.run.video_job``),
-    overlapping the inversion, the fit and the simulation; without, the simulation follows
-    the fit in a worker (``artic_sim.run.simulation_beside_fit``); a failed run stops them.
+    The input goes through the stages a block of ``options.block_frames`` frames at a time
+    (``artic_sim.run.blocks``): memory does not grow with its length. The output checks come
+    before any work; outputs go to a temporary folder that replaces ``out_dir`` at the end.
+    With video, the video's set-up runs in a background worker started before the features
+    (``artic_sim.run.video_job``); the simulation follows the fit in a worker
+    (``artic_sim.run.simulation_beside_fit``); a failed run stops them and leaves nothing.
     """
     opt = options or AnimateOptions()
-    from artic_sim.articulator.model import ArticulatorModel
-
-    if opt.controls not in CONTROLS:
-        raise DataError(f"--controls must be one of {', '.join(CONTROLS)}, got {opt.controls!r}")
-    if not (0 < opt.fps <= 240):
-        raise DataError(f"--fps must be in (0, 240], got {opt.fps}")
-    bad_views = [v for v in opt.views if v not in VIEWS] or ([] if opt.views else ["(none)"])
-    if bad_views:
-        raise DataError(f"unknown view {bad_views[0]!r}; choose from {', '.join(VIEWS)}")
+    _check_options(opt)
     in_path, out_dir = Path(in_path), Path(out_dir)
     timer = StageTimer(progress=opt.progress)
     wall0 = time.perf_counter()
-
-    # ---- check everything first: nothing is written when an input is bad
     _check_output_dir(out_dir, opt.force)
-    with timer.stage("features"):
-        features = features_stage(in_path, opt.model_dir)
-    audio = opt.audio_path
-    if audio is None and in_path.suffix.lower() != ".npy":  # any audio format read_audio reads
-        audio = in_path
-    if audio is not None and (opt.video or opt.gltf):
-        from artic_sim.io.audio import read_audio
-
-        read_audio(audio)  # DataError naming the file if it is not audio
+    audio = _audio_of(in_path, opt)
     reference = None if opt.reference_path is None else read_ema_cm(opt.reference_path)
     with timer.stage("setup"):
+        from artic_sim.articulator.model import ArticulatorModel
+
         inversion_model = load_inversion(opt.model_dir)
         articulator = ArticulatorModel.load(opt.articulator_path)
-
     created = _make_parents(out_dir)
     try:
         tmp = _make_tmp_dir(out_dir)
     except BaseException:
         _remove_empty(created)
         raise
-    job = beside = None
-    background: dict = {}  # seconds of work done by background workers, for the report
+    run = _Run(in_path, tmp, opt, inversion_model, articulator, audio, reference, timer)
     try:
-        if opt.video or opt.png_frames:
-            # started now: pyrender's import, the scene, the GL context, the shaders and the
-            # encoder are made ready while this thread inverts, fits and simulates
-            from artic_sim.run.video_job import VideoJob
-
-            labels = [k for k in ("physics", "analytic")
-                      if opt.controls in (k, "both")]
-            job = VideoJob(articulator, video_spec(
-                labels, tmp / "animation.mp4" if opt.video else None, size=opt.size,
-                fps=opt.fps, audio_path=audio, png_dir=tmp / "frames" if opt.png_frames else None,
-                views=opt.views, msaa_samples=opt.msaa_samples, processes=opt.render_processes,
-                helper_kind=opt.workers), kind=opt.workers)
-        times_s = np.arange(len(features)) / FRAME_RATE_HZ
-        with timer.stage("inversion"):
-            ema_pred = inversion_stage(inversion_model, features)
-        with timer.stage("calibration"):
-            calibration, targets_m = calibration_stage(ema_pred, articulator)
-        with timer.stage("analytic"):
-            controls_an, qpos_an = analytic_stage(ema_pred, articulator, calibration)
-        fit = sim = None
-        if opt.controls in ("physics", "both"):
-            from artic_sim.run.workers import kind_for
-
-            kind = kind_for("simulation", opt.workers)
-            if job is None and articulator.mj_model.nu and kind != "serial":
-                # a free core: the simulation follows the fit frame by frame
-                from artic_sim.run.simulation_beside_fit import SimulationBesideFit
-
-                beside = SimulationBesideFit(articulator, len(targets_m), kind=kind)
-            with timer.stage("fit"):
-                fit = fit_stage(articulator, targets_m, initial_qpos=qpos_an,
-                                on_frame=None if beside is None else beside.on_frame)
-            with timer.stage("simulation"):
-                if beside is not None:  # what is left of it once the fit ends
-                    sim = beside.result()
-                    background["simulation beside the fit"] = beside.busy_s
-                else:
-                    # the controls whose activation dynamics reproduce the fitted
-                    # activations (FitResult.controls; the activations themselves for a
-                    # fit without them)
-                    controls = fit.activations if fit.controls is None else fit.controls
-                    sim = simulation_stage(articulator, controls, qpos_init=fit.qpos[0],
-                                           act_init=fit.activations[0])
-        rows = {}
-        if sim is not None:
-            rows["physics"] = sim.qpos
-        if opt.controls in ("analytic", "both"):
-            rows["analytic"] = qpos_an
-        # the arrays and the plots first: with video, the job may still be setting up
-        with timer.stage("report", show=False):
-            coils_an = _coil_positions_of_qpos(articulator, qpos_an)
-            ema_sim = _simulated_ema(calibration, sim, coils_an, opt.controls)
-            report = _write_outputs(tmp, features, ema_pred, targets_m, calibration,
-                                    controls_an, qpos_an, coils_an, ema_sim, fit, sim,
-                                    articulator, reference, opt, in_path, audio)
-            if opt.plots:
-                save_plots(tmp, times_s, ema_pred, ema_sim,
-                           None if fit is None else fit.activations, articulator.muscle_names,
-                           reference)
-        if opt.gltf:
-            from artic_sim.render.viewer_page import export_animation
-
-            with timer.stage("export", show=False):
-                report["gltf"] = export_animation(tmp, articulator, rows, opt.fps, audio,
-                                                  in_path.stem, targets_m)
-        if job is not None:
-            with timer.stage("rendering", total=1, unit="frame") as bar:
-                report["video"]["frames"] = render_video(job, articulator, rows, targets_m,
-                                                         bar)
-            if job.setup_s is not None:
-                background["video setup"] = job.setup_s
-        with timer.stage("report"):
-            if background:
-                report["background_s"] = background
-            report["outputs"] = _output_names(tmp)
+        report = run.execute()
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        for worker in (beside, job):  # stopped before tmp goes (the job writes into it)
-            if worker is not None:
-                try:
-                    worker.cancel()
-                except BaseException:
-                    pass
+        run.cancel()  # the workers stop before tmp goes (the video job writes into it)
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise
@@ -507,86 +427,243 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
     return AnimateResult(out_dir, report, outputs)
 
 
-def _simulated_ema(calibration, sim, coils_an: np.ndarray, controls: str) -> dict:
-    """{"physics" / "analytic": EMA (T, 12) cm of the simulated / analytic coils}."""
-    ema_sim = {}
-    if sim is not None:
-        ema_sim["physics"] = _coils_to_ema(calibration, sim.coil_positions_m)
-    if controls in ("analytic", "both"):
-        ema_sim["analytic"] = _coils_to_ema(calibration, coils_an)
-    return ema_sim
+def _check_options(opt: AnimateOptions) -> None:
+    if opt.controls not in CONTROLS:
+        raise DataError(f"--controls must be one of {', '.join(CONTROLS)}, got {opt.controls!r}")
+    if not (0 < opt.fps <= 240):
+        raise DataError(f"--fps must be in (0, 240], got {opt.fps}")
+    bad_views = [v for v in opt.views if v not in VIEWS] or ([] if opt.views else ["(none)"])
+    if bad_views:
+        raise DataError(f"unknown view {bad_views[0]!r}; choose from {', '.join(VIEWS)}")
+    if opt.block_frames is not None and opt.block_frames < 0:
+        raise DataError(f"the block size must be positive (0: the whole input), got "
+                        f"{opt.block_frames} frames")
+
+
+def _audio_of(in_path: Path, opt: AnimateOptions) -> Optional[Path]:
+    """The speech muxed into the video: --audio, else an audio input itself (any format
+    read_audio reads); a separate --audio is checked now (the input is as it is decoded)."""
+    audio = opt.audio_path
+    if audio is None:
+        return in_path if in_path.suffix.lower() != ".npy" else None
+    if opt.video or opt.gltf:
+        from artic_sim.io.audio import read_audio
+
+        read_audio(audio)  # DataError naming the file if it is not audio
+    return audio
+
+
+class _Run:
+    """One run's passes (``artic_sim.run.blocks``) into its temporary folder ``tmp``."""
+
+    def __init__(self, in_path, tmp, opt, inversion_model, articulator, audio, reference, timer):
+        self.in_path, self.tmp, self.opt = in_path, tmp, opt
+        self.inversion_model, self.articulator = inversion_model, articulator
+        self.audio, self.reference, self.timer = audio, reference, timer
+        self.physics = opt.controls in ("physics", "both")
+        self.labels = [k for k in ("physics", "analytic") if opt.controls in (k, "both")]
+        self.job = self.beside = self.outputs = None
+        self.background: dict = {}  # seconds of work done by background workers
+
+    def cancel(self) -> None:
+        for worker in (self.beside, self.job):
+            if worker is not None:
+                try:
+                    worker.cancel()
+                except BaseException:
+                    pass
+        if self.outputs is not None:
+            self.outputs.abort()
+
+    def execute(self) -> dict:
+        from artic_sim.run import blocks
+
+        opt, timer, tmp = self.opt, self.timer, self.tmp
+        if opt.video or opt.png_frames:
+            self.job = self._start_video_job()
+        with timer.stage("features"):
+            source = blocks.features_pass(self.in_path, self.inversion_model, tmp,
+                                          opt.block_frames or None)
+        self.n = n = source.n_frames
+        self.block = min(opt.block_frames or n, n)
+        with timer.stage("inversion"):
+            self.ema_path = blocks.inversion_pass(self.inversion_model, source, tmp, self.block)
+        if source.path.parent == tmp:
+            source.path.unlink()
+        with timer.stage("calibration"):
+            self.calibration = blocks.calibration_of(self.ema_path, self.articulator)
+            if hasattr(self.calibration, "save"):
+                self.calibration.save(tmp / "calibration.json")
+        ema_labels = self.labels
+        self.outputs = blocks.BlockOutputs(tmp, n, self.articulator, self.physics, ema_labels)
+        self.video_rows = None if self.job is None else blocks.VideoRows(
+            self.articulator.mj_model, n, opt.fps, self.labels)
+        self._block_loop()
+        return self._finish()
+
+    def _start_video_job(self):
+        """The video's worker, started now: pyrender's import, the scene, the GL context,
+        the shaders and the encoder are made ready while this thread does the rest."""
+        from artic_sim.run.video_job import VideoJob
+
+        opt, tmp = self.opt, self.tmp
+        return VideoJob(self.articulator, video_spec(
+            self.labels, tmp / "animation.mp4" if opt.video else None, size=opt.size,
+            fps=opt.fps, audio_path=self.audio,
+            png_dir=tmp / "frames" if opt.png_frames else None, views=opt.views,
+            msaa_samples=opt.msaa_samples, processes=opt.render_processes,
+            helper_kind=opt.workers), kind=opt.workers)
+
+    def _block_loop(self) -> None:
+        """Every block through the analytic pose, the fit and the simulation (their state
+        carried from block to block) into the outputs."""
+        from artic_sim.io.incremental import read_rows
+
+        fit = None
+        if self.physics:
+            from artic_sim.run.chunked_fit import BlockFit
+            from artic_sim.run.simulation_beside_fit import SimulationBesideFit
+
+            fit = BlockFit(self.articulator)
+            self.beside = SimulationBesideFit(self.articulator, self.n,
+                                              kind=self._simulation_kind(),
+                                              capacity=self.block)
+        with self.timer.progress("blocks", total=self.n, unit="frame") as bar:
+            for a in range(0, self.n, self.block):
+                ema = read_rows(self.ema_path, a, a + self.block)
+                self._one_block(a, ema, fit)
+                bar.update(len(ema))
+        if self.beside is not None:
+            busy_s = self.beside.close()
+            if self.beside.kind != "serial":
+                self.background["simulation beside the fit"] = busy_s
+        self.outputs.close()
+
+    def _simulation_kind(self) -> str:
+        from artic_sim.run.workers import kind_for
+
+        return kind_for("simulation", self.opt.workers) if self.articulator.mj_model.nu else "serial"
+
+    def _one_block(self, start: int, ema: np.ndarray, fit) -> None:
+        timer, art, cal = self.timer, self.articulator, self.calibration
+        with timer.stage("analytic", show=False):
+            targets = np.asarray(cal.ema_to_model_m(ema), dtype=np.float64)
+            controls_an, qpos_an = analytic_stage(ema, art, cal)
+            coils_an = _coil_positions_of_qpos(art, qpos_an)
+        arrays = {"targets_m": targets, "analytic_controls": controls_an,
+                  "qpos_analytic": qpos_an, "coil_positions_analytic_m": coils_an}
+        ema_sim, rows = {}, {}
+        if self.physics:
+            with timer.stage("fit", show=False):
+                fitted = fit_stage(art, targets, initial_qpos=qpos_an,
+                                   on_frame=self.beside.on_frame, carry=fit)
+            with timer.stage("simulation", show=False):
+                sim = self.beside.take()
+            arrays.update({"activations": fitted.activations, "qpos_physics": sim["qpos"],
+                           "coil_positions_physics_m": sim["coil_positions_m"],
+                           "qpos_fit": fitted.qpos, "fit_residual_mm": fitted.residual_mm,
+                           "fit_unreachable": fitted.unreachable,
+                           "muscle_activation": sim["muscle_activation"],
+                           "fit_time_s": fitted.time_per_frame_s})
+            self.outputs.deepest_m = sim["max_contact_penetration_m"]
+            ema_sim["physics"] = _coils_to_ema(cal, sim["coil_positions_m"])
+            rows["physics"] = sim["qpos"]
+        if "analytic" in self.labels:
+            ema_sim["analytic"] = _coils_to_ema(cal, coils_an)
+            rows["analytic"] = qpos_an
+        with timer.stage("report", show=False):
+            self.outputs.add(start, arrays, ema_sim)
+            if self.video_rows is not None:
+                self.video_rows.add(rows, targets)
+
+    def _finish(self) -> dict:
+        """The report, the plots, the glTF, trajectories.npz and the video."""
+        opt, timer, tmp = self.opt, self.timer, self.tmp
+        with timer.stage("report", show=False):
+            report = self._report()
+            if opt.plots:
+                self._plots()
+        if opt.gltf:
+            from artic_sim.render.viewer_page import export_animation
+
+            with timer.stage("export", show=False):
+                rows, targets = self._whole_rows()
+                report["gltf"] = export_animation(tmp, self.articulator, rows, opt.fps,
+                                                  self.audio, self.in_path.stem, targets)
+                del rows, targets
+        with timer.stage("report", show=False):
+            self.outputs.finish()
+        if self.job is not None:
+            rows, targets = self.video_rows.result()
+            with timer.stage("rendering", total=1, unit="frame") as bar:
+                report["video"]["frames"] = self.job.render(rows, targets, bar)
+            if self.job.setup_s is not None:
+                self.background["video setup"] = self.job.setup_s
+        with timer.stage("report"):
+            if self.background:
+                report["background_s"] = self.background
+            report["outputs"] = _output_names(tmp)
+        return report
+
+    def _whole_rows(self) -> tuple[dict, np.ndarray]:
+        """The 200 Hz trajectories {label: qpos (T, nq)} and targets (T, 6, 3), read back."""
+        m = self.outputs.members
+        return ({k: np.load(m[f"qpos_{k}"]) for k in self.labels}, np.load(m["targets_m"]))
+
+    def _plots(self) -> None:
+        """The plots of every ``step``-th frame (all of an input up to ``PLOT_FRAMES``)."""
+        from artic_sim.run.blocks import PLOT_FRAMES, read_every
+
+        step = -(-self.n // PLOT_FRAMES)
+        acts = read_every(self.tmp / "activations.npy", step) if self.physics else None
+        ref = None if self.reference is None else self.reference[::step]
+        save_plots(self.tmp, np.arange(0, self.n, step) / FRAME_RATE_HZ,
+                   read_every(self.ema_path, step), self.outputs.ema_sim(step=step), acts,
+                   self.articulator.muscle_names, ref)
+
+    def _report(self) -> dict:
+        """The report (without stage timings; the video frame count is filled in later)."""
+        opt, out, n = self.opt, self.outputs, self.n
+        report = {
+            "input": str(self.in_path),
+            "audio": None if self.audio is None else str(self.audio),
+            "frames": n,
+            "frame_rate_hz": FRAME_RATE_HZ,
+            "duration_s": n / FRAME_RATE_HZ,
+            "block_frames": self.block,
+            "controls": opt.controls,
+            "video": {"path": "animation.mp4" if opt.video else None, "frames": 0,
+                      "fps": opt.fps, "audio": self.audio is not None and opt.video},
+            "analytic": {"coil_error_mm": out.analytic_error.report()},
+        }
+        if self.physics:
+            report["fit"] = {"residual_mm": out.fit_error.report(),
+                             "unreachable_frames": out.unreachable,
+                             "mean_time_per_frame_s": out.fit_time_s / n}
+            report["simulation"] = {"coil_error_mm": out.sim_error.report(),
+                                    "max_contact_penetration_m": float(out.deepest_m)}
+        if self.reference is not None:
+            report["reference"] = self._reference_scores()
+        return report
+
+    def _reference_scores(self) -> dict:
+        from artic_sim.evaluation.metrics import rmse_cm
+        from artic_sim.io.incremental import read_rows
+
+        reference = self.reference
+        m = min(len(reference), self.n)
+        ema_pred = read_rows(self.ema_path, 0, m)
+        ema_sim = self.outputs.ema_sim(stop=m)
+        return {"path": str(self.opt.reference_path), "frames_compared": m,
+                "inversion_rmse_cm": rmse_cm(ema_pred, reference[:m]),
+                "obj": {k: lip_score(reference[:m], e) for k, e in ema_sim.items()},
+                "rmse_cm": {k: rmse_cm(e, reference[:m]) for k, e in ema_sim.items()}}
 
 
 def _output_names(tmp: Path) -> list:
     """The files and folders of the run (report.json included), sorted."""
     names = {p.name for p in tmp.iterdir() if not p.name.startswith(".")}
     return sorted(names | {"report.json"})
-
-
-def _write_outputs(tmp, features, ema_pred, targets_m, calibration, controls_an, qpos_an,
-                   coils_an, ema_sim, fit, sim, articulator, reference, opt, in_path,
-                   audio) -> dict:
-    """Write the arrays (ema_pred.npy, activations.npy, trajectories.npz, calibration.json)
-    and return the report (without stage timings; the video frame count is filled in later)."""
-    n = len(features)
-    times_s = np.arange(n) / FRAME_RATE_HZ
-    _save_npy(tmp / "ema_pred.npy", ema_pred.astype(np.float32))
-    arrays = {"times_s": times_s, "targets_m": targets_m, "analytic_controls": controls_an,
-              "qpos_analytic": qpos_an, "coil_positions_analytic_m": coils_an,
-              "coil_names": np.array(COILS), "joint_names": np.array(articulator.joint_names)}
-    if sim is not None:
-        _save_npy(tmp / "activations.npy", np.asarray(fit.activations, dtype=np.float32))
-        arrays.update({"qpos_physics": sim.qpos, "coil_positions_physics_m": sim.coil_positions_m,
-                       "qpos_fit": fit.qpos, "fit_residual_mm": fit.residual_mm,
-                       "fit_unreachable": fit.unreachable,
-                       "muscle_activation": sim.muscle_activation,
-                       "muscle_names": np.array(articulator.muscle_names)})
-    from artic_sim.io.atomic import save_npz
-
-    save_npz(tmp / "trajectories.npz", **arrays)
-    if hasattr(calibration, "save"):
-        calibration.save(tmp / "calibration.json")
-
-    def coil_stats(err_mm):
-        return {c: {"mean_mm": float(np.mean(err_mm[:, i])), "max_mm": float(np.max(err_mm[:, i]))}
-                for i, c in enumerate(COILS)}
-
-    def midsagittal_mm(a_m, b_m):
-        d = (np.asarray(a_m) - np.asarray(b_m))[..., [0, 2]]
-        return 1000.0 * np.linalg.norm(d, axis=-1)
-
-    report = {
-        "input": str(in_path),
-        "audio": None if audio is None else str(audio),
-        "frames": n,
-        "frame_rate_hz": FRAME_RATE_HZ,
-        "duration_s": n / FRAME_RATE_HZ,
-        "controls": opt.controls,
-        "video": {"path": "animation.mp4" if opt.video else None, "frames": 0,
-                  "fps": opt.fps, "audio": audio is not None and opt.video},
-        "analytic": {"coil_error_mm": coil_stats(midsagittal_mm(coils_an, targets_m))},
-    }
-    if fit is not None:
-        report["fit"] = {
-            "residual_mm": coil_stats(np.asarray(fit.residual_mm)),
-            "unreachable_frames": int(np.sum(fit.unreachable)),
-            "mean_time_per_frame_s": float(np.mean(fit.time_per_frame_s)),
-        }
-        report["simulation"] = {
-            "coil_error_mm": coil_stats(midsagittal_mm(sim.coil_positions_m, targets_m)),
-            "max_contact_penetration_m": float(sim.max_contact_penetration_m),
-        }
-    if reference is not None:
-        from artic_sim.evaluation.metrics import rmse_cm
-
-        m = min(len(reference), n)
-        report["reference"] = {"path": str(opt.reference_path), "frames_compared": m,
-                               "inversion_rmse_cm": rmse_cm(ema_pred[:m], reference[:m]),
-                               "obj": {k: lip_score(reference[:m], e[:m])
-                                       for k, e in ema_sim.items()},
-                               "rmse_cm": {k: rmse_cm(e[:m], reference[:m])
-                                           for k, e in ema_sim.items()}}
-    return report
 
 
 def _finish_report(tmp: Path, report: dict, timer: StageTimer) -> dict:
