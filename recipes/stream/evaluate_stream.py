@@ -1,0 +1,99 @@
+"""Stream accuracy on held-out speakers: the causal model run live (artic_sim.stream, 10 ms
+blocks, no physics) against the offline shipped default and the measured EMA.
+
+For every utterance of the given speakers: the streamed EMA (T, 12) cm; the offline default's
+(its own MLPG setting, as sim-animate uses it); the offline causal model's (to check that the
+stream reproduces it); the corpus EMA (the frame the networks are trained in). Reports Pearson
+r per channel of stream vs offline default (pooled over the utterances' frames, and the mean
+of per-utterance values), RMSE against the measured EMA (Eq. 7, cm) of the stream and of the
+offline default, and the stream's per-block compute time.
+
+    python recipes/stream/evaluate_stream.py --model exp/stream/tcn_causal \
+        --corpus corpora/multi2 --speakers f12,f50,m60 --out recipes/stream/validation.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def main(argv=None) -> int:
+    from artic_sim.conventions import EMA_CHANNELS
+    from artic_sim.corpora.corpus import open_corpus
+    from artic_sim.evaluation.metrics import pearson, rmse_per_channel
+    from artic_sim.inversion.predict import load_model
+    from artic_sim.io.atomic import write_json
+    from artic_sim.speech.spectral import features_from_file
+    from artic_sim.stream.run import file_blocks, run_stream
+    from artic_sim.stream.session import StreamSession, algorithmic_latency_ms
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", required=True)
+    ap.add_argument("--reference", default=None, help="offline model folder (default: the bundled default)")
+    ap.add_argument("--corpus", required=True)
+    ap.add_argument("--speakers", required=True)
+    ap.add_argument("--block-ms", type=float, default=10.0)
+    ap.add_argument("--limit", type=int, default=None, help="at most this many utterances (spread)")
+    ap.add_argument("--out", required=True)
+    a = ap.parse_args(argv)
+
+    corpus = open_corpus(a.corpus)
+    speakers = a.speakers.split(",")
+    names = [u for s in ("train", "validation", "test") for u in corpus.utterances(s) if corpus.speaker(u) in speakers]
+    if a.limit and len(names) > a.limit:
+        names = [names[i] for i in np.linspace(0, len(names) - 1, a.limit).round().astype(int)]
+    model, ref_model = load_model(a.model), load_model(a.reference)
+    n_block = int(round(16 * a.block_ms))
+    streamed, offline, causal, measured, times, rs = [], [], [], [], [], []
+    for i, u in enumerate(names):
+        wav = corpus.wav_path(u)
+        session = StreamSession(model)
+        blocks, n = file_blocks(wav, n_block)
+        s = run_stream(session, blocks, n)["ema_cm"]
+        o = ref_model.predict_wav_cm(wav)
+        c = model.predict_ema_cm(features_from_file(wav, model.feature_spec), use_mlpg=False)
+        m = corpus.ema_cm(u)
+        t = min(len(s), len(o), len(m))
+        streamed.append(s[:t]); offline.append(o[:t]); causal.append(c[:t]); measured.append(m[:t])
+        times += session.times.total
+        rs.append(pearson(s[:t], o[:t]))
+        print(f"{i + 1}/{len(names)} {u} ({corpus.speaker(u)}): r {np.nanmean(rs[-1]):.3f}", file=sys.stderr)
+    S, O, C, M = (np.concatenate(x).astype(np.float64) for x in (streamed, offline, causal, measured))
+    r_pooled = pearson(S, O)
+    t_ms = 1000.0 * np.asarray(times)
+    out = {
+        "model": str(model.path), "reference": str(ref_model.path), "corpus": str(a.corpus), "speakers": speakers,
+        "utterances": len(names), "frames": int(len(S)), "block_ms": a.block_ms,
+        "lookahead_frames": int(model.config["architecture"]["lookahead_frames"]),
+        "algorithmic_latency_ms": algorithmic_latency_ms(int(model.config["architecture"]["lookahead_frames"]), a.block_ms),
+        "stream_vs_offline_causal_max_abs_cm": float(np.max(np.abs(S - C))),
+        "r_stream_vs_reference": {
+            "mean_pooled": float(np.nanmean(r_pooled)),
+            "mean_per_utterance": float(np.nanmean([np.nanmean(r) for r in rs])),
+            "per_channel_pooled": dict(zip(EMA_CHANNELS, map(float, r_pooled))),
+        },
+        "rmse_vs_measured_cm": {
+            "stream": float(np.mean(rmse_per_channel(S, M))),
+            "reference_offline": float(np.mean(rmse_per_channel(O, M))),
+            "stream_per_channel": dict(zip(EMA_CHANNELS, map(float, rmse_per_channel(S, M)))),
+        },
+        "r_vs_measured_mean_pooled": {"stream": float(np.nanmean(pearson(S, M))),
+                                      "reference_offline": float(np.nanmean(pearson(O, M)))},
+        "compute_per_block_ms": {"blocks": int(t_ms.size), "mean": float(t_ms.mean()),
+                                 "p95": float(np.percentile(t_ms, 95)), "max": float(t_ms.max())},
+        "command": "python " + " ".join([sys.argv[0]] + list(argv if argv is not None else sys.argv[1:])),
+    }
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    write_json(a.out, out)
+    print(json.dumps({k: out[k] for k in ("r_stream_vs_reference", "rmse_vs_measured_cm", "compute_per_block_ms")},
+                     indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
