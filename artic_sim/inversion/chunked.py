@@ -90,9 +90,11 @@ def _plain(model):
 
 
 def predict_ema_blocks(model, read_features: Callable[[int, int], np.ndarray], n_frames: int,
-                       block_frames: int, statistics: Optional[tuple] = None
+                       block_frames: int, statistics: Optional[tuple] = None,
+                       start: int = 0, stop: Optional[int] = None
                        ) -> Iterator[tuple[int, np.ndarray]]:
-    """(first frame, EMA (k, 12) cm float32) of consecutive blocks of ``block_frames``.
+    """(first frame, EMA (k, 12) cm float32) of consecutive blocks of ``block_frames`` from
+    frame ``start`` to ``stop`` (default: all ``n_frames``).
 
     ``read_features(lo, hi)``: raw features (hi - lo, D) of frames lo .. hi - 1.
     ``statistics``: (mean, std) of the whole input for a model with ``utterance_norm``
@@ -103,8 +105,9 @@ def predict_ema_blocks(model, read_features: Callable[[int, int], np.ndarray], n
         raise ValueError("a model with utterance_norm needs the input's statistics")
     runner = _plain(model) if spec.utterance_norm else model
     ctx, step = context_frames(model), stride_frames(model)
-    for a in range(0, int(n_frames), int(block_frames)):
-        b = min(a + int(block_frames), int(n_frames))
+    stop = int(n_frames) if stop is None else min(int(stop), int(n_frames))
+    for a in range(int(start), stop, int(block_frames)):
+        b = min(a + int(block_frames), stop)
         lo = max(0, a - ctx) // step * step
         hi = min(int(n_frames), b + ctx)
         x = read_features(lo, hi)

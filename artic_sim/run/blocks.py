@@ -4,12 +4,12 @@ Memory stays bounded whatever the input's length: nothing of O(frames) is held e
 with video, the trajectories at the video's frame rate (about 10 KB per second of speech)
 and, with ``--gltf`` or ``--reference``, what those need at the end.
 
-1. :func:`features_pass`: the recording decoded to 16 kHz on disk and analysed a block at a
-   time (``artic_sim.speech.chunked``) into a features file (a features ``.npy`` input is
-   checked a block at a time and read in place); per-utterance statistics where the
-   network normalises by them.
-2. :func:`inversion_pass`: EMA blocks with the network's context on each side
-   (``artic_sim.inversion.chunked``) appended to ``ema_pred.npy``.
+1. :func:`features_pass`: the recording decoded to 16 kHz on disk (``artic_sim.speech.chunked``;
+   a features ``.npy`` input is checked a block at a time and read in place); per-utterance
+   statistics where the network normalises by them.
+2. :func:`inversion_pass`: each block's features and EMA, with the network's context on
+   each side (``artic_sim.inversion.chunked``), computed by two workers taking the blocks
+   in turn (the blocks are independent), appended to ``ema_pred.npy`` in order.
 3. :func:`calibration_of`: the calibration from the frames it reads (``rest_frame_cm`` thins
    a long input to 4000 frames itself; the coil-range diagnostics from at most
    ``RANGE_FRAMES`` evenly spaced frames).
@@ -41,41 +41,62 @@ PLOT_FRAMES = 24_000  # frames drawn in the plots (a longer input: evenly spaced
 
 @dataclass
 class FeatureSource:
-    """The raw features of the input: ``path`` (.npy (T, D)), T = ``n_frames``;
+    """The raw features of the input, T = ``n_frames``: read from ``path`` (.npy (T, D)), or
+    analysed from the decoded recording ``speech`` on demand (the frames asked for only);
     ``statistics`` (mean, std) for a network with ``utterance_norm``, else None."""
 
-    path: Path
     n_frames: int
+    path: Optional[Path] = None
+    speech: object = None  # artic_sim.speech.chunked.Speech16k
+    spec: object = None
     statistics: Optional[tuple] = None
 
     def read(self, start: int, stop: int) -> np.ndarray:
-        return read_rows(self.path, start, stop).astype(np.float32, copy=False)
+        stop = min(int(stop), self.n_frames)
+        if self.speech is None:
+            return read_rows(self.path, start, stop).astype(np.float32, copy=False)
+        from artic_sim.speech.chunked import power_spectra
+        from artic_sim.speech.spectral import features_from_power, validate_kind_features
+
+        f = features_from_power(power_spectra(self.speech, start, stop), self.spec)
+        try:
+            return validate_kind_features(f, self.spec, self.speech.source)
+        except DataError as exc:
+            raise DataError(_offset_frames(exc.problem, start), exc.path) from None
 
     def blocks(self, block_frames: int):
         for a in range(0, self.n_frames, block_frames):
             yield self.read(a, a + block_frames)
 
+    def remove(self, tmp: Path) -> None:
+        """Delete what the source wrote into the run's folder ``tmp``."""
+        for p in (self.path, None if self.speech is None else self.speech.path):
+            if p is not None and p.parent == tmp:
+                p.unlink(missing_ok=True)
+
 
 def features_pass(in_path: Path, model, tmp: Path, block_frames: Optional[int]) -> FeatureSource:
     """The input's features (see the module); DataError naming the file if it is bad.
-    ``block_frames`` None: the whole input in one block."""
-    from artic_sim.speech.spectral import validate_kind_features
-
+    ``block_frames`` None: the whole input in one block. A recording is decoded here and
+    analysed block by block where the inversion reads it (:func:`inversion_pass`), unless
+    the network normalises by the whole input's statistics (then analysed here, into a file)."""
     spec = model.feature_spec
     if not in_path.is_file():
         raise DataError("input file not found", in_path)
     if in_path.suffix.lower() == ".npy":
         source = _checked_npy_features(in_path, spec, block_frames)
     else:
-        from artic_sim.speech.chunked import decode_speech, feature_blocks
+        from artic_sim.speech.chunked import decode_speech
 
         speech = decode_speech(in_path, tmp)
-        path = tmp / ".features.npy"
-        with NpyAppender(path, speech.n_frames, (spec.width,), np.float32) as out:
-            for _, f in feature_blocks(speech, spec, block_frames or speech.n_frames):
-                out.append(validate_kind_features(f, spec, in_path))
-        speech.path.unlink()
-        source = FeatureSource(path, speech.n_frames)
+        source = FeatureSource(speech.n_frames, speech=speech, spec=spec)
+        if spec.utterance_norm:  # read twice below: analysed once, into a file
+            path = tmp / ".features.npy"
+            with NpyAppender(path, speech.n_frames, (spec.width,), np.float32) as out:
+                for f in source.blocks(block_frames or speech.n_frames):
+                    out.append(f)
+            source.remove(tmp)
+            source = FeatureSource(speech.n_frames, path=path)
     if spec.utterance_norm:
         from artic_sim.inversion.chunked import utterance_statistics
 
@@ -100,7 +121,7 @@ def _checked_npy_features(path: Path, spec, block_frames: Optional[int]) -> Feat
 
         validate_kind_features(load_npy(path, "features"), spec, path)
         raise DataError("features must be a (T, D) numeric array", path)  # pragma: no cover
-    source = FeatureSource(path, int(shape[0]))
+    source = FeatureSource(int(shape[0]), path=path)
     block_frames = block_frames or source.n_frames
     for a in range(0, source.n_frames, block_frames):
         block = read_rows(path, a, a + block_frames)
@@ -118,19 +139,86 @@ def _offset_frames(problem: str, offset: int) -> str:
     return re.sub(r"frame (\d+)", lambda m: f"frame {int(m.group(1)) + offset}", problem)
 
 
-def inversion_pass(model, source: FeatureSource, tmp: Path, block_frames: int) -> Path:
-    """``tmp``/ema_pred.npy (T, 12) float32 cm, predicted a block at a time."""
-    from artic_sim.inversion.chunked import predict_ema_blocks
+class _BlockInversion:
+    """A worker's side of :func:`inversion_pass`: one block's features (with the network's
+    context) and EMA, and the seconds spent."""
 
+    def __init__(self, model, source: FeatureSource, n_frames: int):
+        self.model, self.source, self.n_frames = model, source, n_frames
+        self.busy_s = 0.0
+
+    def block(self, a: int, b: int) -> np.ndarray:
+        import time
+
+        from artic_sim.inversion.chunked import predict_ema_blocks
+
+        t0 = time.perf_counter()
+        try:
+            (_, ema), = predict_ema_blocks(self.model, self.source.read, self.n_frames, b - a,
+                                           self.source.statistics, start=a, stop=b)
+        finally:
+            self.busy_s += time.perf_counter() - t0
+        if ema.shape != (b - a, N_EMA) or not np.all(np.isfinite(ema)):
+            raise DataError(f"the inversion returned {ema.shape} or non-finite values "
+                            f"for the frames from {a}")
+        return ema
+
+    def busy(self) -> float:
+        return self.busy_s
+
+
+def inversion_workers(kind: Optional[str]) -> int:
+    """How many workers share the blocks' features and inversion: 2 on 2+ CPUs."""
+    import os
+
+    return 2 if (os.cpu_count() or 1) > 1 and kind != "serial" else 1
+
+
+def inversion_pass(model, source: FeatureSource, tmp: Path, block_frames: int,
+                   kind: Optional[str] = None) -> tuple[Path, Optional[float]]:
+    """(``tmp``/ema_pred.npy (T, 12) float32 cm, the workers' busy seconds or None when
+    this thread did it all): the blocks' features and EMA, computed by
+    :func:`inversion_workers` workers of ``kind`` (``artic_sim.run.workers``; None: the
+    default, a fork) taking the blocks in turn."""
+    import sys
+
+    from artic_sim.run.workers import Worker, kind_for
+
+    gl = "artic_sim.render.renderer" in sys.modules and sys.modules[
+        "artic_sim.render.renderer"].gl_context_made()
+    kind = kind_for("inversion", kind, fork_safe=not gl)
+    n = source.n_frames
+    starts = list(range(0, n, block_frames))
+    if len(starts) == 1:
+        kind = "serial"  # one block: nothing to share
+    workers = [Worker(kind, _BlockInversion, model, source, n, name="artic-invert")
+               for _ in range(inversion_workers(kind))]
     path = tmp / "ema_pred.npy"
-    with NpyAppender(path, source.n_frames, (N_EMA,), np.float32) as out:
-        for a, ema in predict_ema_blocks(model, source.read, source.n_frames, block_frames,
-                                         source.statistics):
-            if ema.shape[1:] != (N_EMA,) or not np.all(np.isfinite(ema)):
-                raise DataError(f"the inversion returned {ema.shape} or non-finite values "
-                                f"for the frames from {a}")
-            out.append(ema)
-    return path
+    try:
+        with NpyAppender(path, n, (N_EMA,), np.float32) as out:
+            futures = [workers[i % len(workers)].submit("block", a, min(a + block_frames, n))
+                       for i, a in enumerate(starts)]
+            for future in futures:
+                out.append(_result(future))
+        busy = sum(_result(w.submit("busy")) for w in workers)
+    finally:
+        for w in workers:
+            w.close()
+    return path, None if kind == "serial" else busy
+
+
+def _result(future):
+    """A worker's result; its error as raised (an ArticError) or as one line."""
+    from artic_sim.errors import ArticError
+
+    try:
+        return future.result()
+    except ArticError:
+        raise
+    except Exception as exc:  # the worker itself failed (e.g. its process died)
+        from artic_sim.run.workers import one_line
+
+        raise DataError(f"the inversion worker failed: {one_line(exc)}") from None
 
 
 def take_rows(path: Path, index: np.ndarray, block_frames: int = BLOCK_FRAMES) -> np.ndarray:

@@ -486,10 +486,12 @@ class _Run:
                                           opt.block_frames or None)
         self.n = n = source.n_frames
         self.block = min(opt.block_frames or n, n)
-        with timer.stage("inversion"):
-            self.ema_path = blocks.inversion_pass(self.inversion_model, source, tmp, self.block)
-        if source.path.parent == tmp:
-            source.path.unlink()
+        with timer.stage("inversion"):  # the blocks' features (of a recording) and EMA
+            self.ema_path, busy_s = blocks.inversion_pass(self.inversion_model, source, tmp,
+                                                          self.block, opt.workers)
+        if busy_s is not None:
+            self.background["features and inversion of the blocks"] = busy_s
+        source.remove(tmp)
         with timer.stage("calibration"):
             self.calibration = blocks.calibration_of(self.ema_path, self.articulator)
             if hasattr(self.calibration, "save"):

@@ -25,7 +25,9 @@ from typing import Optional
 KINDS = ("serial", "thread", "fork")
 # the measured choices (docs/performance.md, "Concurrency"): the simulation beside the fit,
 # the video's set-up and rendering, and the second rendering worker
-DEFAULT_KINDS = {"simulation": "thread", "video": "fork", "render helper": "fork"}
+# and the two workers sharing a long input's blocks of features and inversion
+DEFAULT_KINDS = {"simulation": "thread", "video": "fork", "render helper": "fork",
+                 "inversion": "fork"}
 
 _COUNT = itertools.count()
 _ARGS: dict = {}  # token -> (factory, args), set in the worker by its initializer

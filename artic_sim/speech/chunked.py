@@ -157,6 +157,7 @@ def power_spectra(speech: Speech16k, start: int, stop: int) -> np.ndarray:
 
     win_len = int(round(AUDIO_RATE_HZ * WINDOW_S))
     half, n, L = win_len // 2, speech.n_frames, speech.n_samples
+    stop = min(int(stop), n)
     need = (n - 1) * HOP + win_len
     pad_right = max(need - half - L, half)
     if not L > max(half, pad_right):  # a very short recording: as it is padded whole

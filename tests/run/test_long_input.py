@@ -186,10 +186,10 @@ def whole_and_blocks(tmp_path_factory, long_features):
             "blocks": _animate(feats, root / "blocks", 97, **kw)}
     real = run_blocks.inversion_pass
 
-    def same_ema(model, source, tmp, block_frames):
-        path = real(model, source, tmp, block_frames)
+    def same_ema(*args):
+        path, busy_s = real(*args)
         path.write_bytes((root / "whole" / "ema_pred.npy").read_bytes())
-        return path
+        return path, busy_s
 
     run_blocks.inversion_pass = same_ema
     try:
@@ -259,3 +259,22 @@ def test_a_bad_block_names_the_frame_of_the_input(tmp_path):
     with pytest.raises(DataError, match="frame 250"):
         _animate(tmp_path / "bad.npy", tmp_path / "out", 100)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.npy"]
+
+
+@pytest.mark.parametrize("kind", ["fork", "thread"])
+def test_inversion_workers_give_the_serial_result(tmp_path, kind):
+    """The blocks' features and inversion shared by two workers (forked processes or
+    threads): the same ema_pred.npy as one thread, bit for bit."""
+    from artic_sim.inversion.predict import load_model
+    from artic_sim.run import blocks
+
+    model = load_model()
+    source = blocks.features_pass(examples_dir() / "example.wav", model, tmp_path, 100)
+    out = {}
+    for k in ("serial", kind):
+        (tmp_path / k).mkdir()
+        path, busy_s = blocks.inversion_pass(model, source, tmp_path / k, 100, k)
+        out[k] = np.load(path)
+        assert (busy_s is None) == (k == "serial")
+    assert out["serial"].shape == (source.n_frames, 12)
+    np.testing.assert_array_equal(out[kind], out["serial"])
