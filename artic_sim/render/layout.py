@@ -139,13 +139,17 @@ class Panels:
     """The renderers of a layout's panels (one per panel size) and the frame's composition.
 
     ``draw(qpos_by_row, targets, strip_image)`` returns the whole frame (height, width, 3)
-    uint8; ``renderers`` maps each panel size to its ``Renderer`` and the views it draws.
+    uint8; ``renderers`` are the ``Renderer`` of each panel size. ``anatomy``: as
+    ``Renderer`` (default "auto": VocalTractLab's surfaces where available).
     """
 
-    def __init__(self, model, layout: Layout, msaa_samples: int = 4):
+    def __init__(self, model, layout: Layout, msaa_samples: int = 4, anatomy: str = "auto"):
+        from artic_sim.render.meshes import ArticulatorMeshes
         from artic_sim.render.renderer import Renderer
 
         self.layout = layout
+        meshes = (model if isinstance(model, ArticulatorMeshes)
+                  else ArticulatorMeshes(model, anatomy=anatomy))
         self._by_size: dict = {}  # (w, h) -> (Renderer, [view indices])
         try:
             for (r, i), box in layout.panels.items():
@@ -155,7 +159,7 @@ class Panels:
                 if key not in self._by_size:
                     views = [layout.views[k] for k in range(len(layout.views))
                              if (layout.panels[(0, k)].w, layout.panels[(0, k)].h) == key]
-                    self._by_size[key] = (Renderer(model, box.w, box.h, views=views,
+                    self._by_size[key] = (Renderer(meshes, box.w, box.h, views=views,
                                                    msaa_samples=msaa_samples), [])
                 self._by_size[key][1].append(i)
         except BaseException:

@@ -9,8 +9,8 @@ measures themselves work on any posture.
 
 Measures (segmentation renders, ``Renderer.part_mask``; image rows grow downwards):
 
-lip aperture     in the face view's column through the mouth (the midpoint of the UL and
-                 LL coil sites), the longest run of pixels that are not lips between the
+lip aperture     in the face view's column through the mouth (:func:`mouth_centre_m`),
+                 the longest run of pixels that are not lips between the
                  upper lip's pixels and the lower lip's: 0 when the lips touch.
 dorsum height    over the oral columns of the cutaway (from the T3 coil's column to the
                  T1 coil's, both at the rest posture: the tongue root's rise at the back
@@ -93,6 +93,16 @@ def dorsum_px(tongue_mask: np.ndarray, cols: tuple[int, int]) -> tuple[int, floa
     return int(tongue_mask.shape[0] - best), float(lo + near.mean())
 
 
+def mouth_centre_m(meshes, qpos: np.ndarray) -> np.ndarray:
+    """The mouth's centre (3,) m: the mean of the lips' vertices within a tenth of the
+    lips' width of the midsagittal plane (of all of them, moved onto it, where there are
+    none there: a lip drawn as one capsule)."""
+    lips = meshes.posed_vertices_m(qpos)["lips"]
+    near = np.abs(lips[:, 1]) <= 0.1 * np.ptp(lips[:, 1])
+    centre = lips[near].mean(axis=0) if near.any() else lips.mean(axis=0)
+    return centre * [1.0, 0.0, 1.0]
+
+
 def _site_px(renderer, data, names, view: int) -> np.ndarray:
     """Pixel positions (n, 2) of the model's sites ``names`` in ``view``."""
     import mujoco
@@ -106,7 +116,7 @@ def measure(cut, cut_view: int, face, face_view: int, qpos: np.ndarray) -> Measu
     """The :class:`Measures` of ``qpos``: the cutaway is view ``cut_view`` of Renderer
     ``cut``, the face view ``face_view`` of Renderer ``face`` (the same one or another)."""
     rest = _site_px(cut, cut.meshes.kinematics(cut.meshes.home_qpos), ("T3", "T1"), cut_view)
-    mouth = _site_px(face, face.meshes.kinematics(qpos), ("UL", "LL"), face_view).mean(axis=0)
+    mouth = face.project_px(mouth_centre_m(face.meshes, qpos), face_view)[0]
     face.set_state(qpos)
     lips = face.part_mask(["lips"], face_view)
     cut.set_state(qpos)

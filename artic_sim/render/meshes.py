@@ -73,6 +73,9 @@ class SkinnedSurface:
     weights: np.ndarray  # (V, K) float64, rows sum to 1
     vertices_bone_m: np.ndarray  # (K, V, 3) float64: each vertex in each bone's home frame
     faces: np.ndarray  # (F, 3) int32
+    rgba: Optional[tuple] = None  # its own colour (None: its part's)
+    views: str = "all"  # drawn in "all" views, the cutaway only ("cut") or the others ("full")
+    closed: bool = True  # a closed surface wound outwards (its back faces may be culled)
 
     def posed_m(self, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
         """Vertex positions (V, 3) m for body positions ``xpos`` (nbody, 3), ``xmat`` (nbody, 9)."""
@@ -322,7 +325,8 @@ class ArticulatorMeshes:
         skin_tongue: replace the tongue's rigid segment geoms by one skinned tube.
     """
 
-    def __init__(self, model, groups: Sequence[int] = (0, 1, 2), skin_tongue: bool = True):
+    def __init__(self, model, groups: Sequence[int] = (0, 1, 2), skin_tongue: bool = True,
+                 anatomy: str = "shapes"):
         self.mj_model = _mj_model(model)
         m = self.mj_model
         self.home_qpos = home_qpos(model)
@@ -356,8 +360,27 @@ class ArticulatorMeshes:
             surf = self._flex_surface(f)
             if surf is not None:
                 self.flexes.append(surf)
+        self.anatomy = "shapes"
+        self._deform_memo = None  # (qpos bytes, vertices, normals): deformable_with_normals
+        self._all_faces = None
+        if anatomy in ("vtl", "auto"):
+            self._use_vtl_anatomy(required=anatomy == "vtl")
         if not (self.rigid or self.skinned or self.flexes):
             raise ModelError("the model has no visible geoms to render")
+
+    def _use_vtl_anatomy(self, required: bool) -> None:
+        """VocalTractLab's surfaces (``artic_sim.render.anatomy``) instead of the model's
+        own shapes, where they are to be had (else the shapes stay, or ModelError when
+        ``required``)."""
+        from artic_sim.render import anatomy
+
+        surfaces = anatomy.load(self.mj_model, self.home_qpos)
+        if surfaces is None:
+            if required:
+                raise ModelError("VocalTractLab's anatomy is not available "
+                                 "(vocaltractlab_cython is not installed)")
+            return
+        self.rigid, self.skinned, self.anatomy = [], surfaces, "vtl"
 
     # ----------------------------------------------------------------- construction
     def _skin_tube(self, part, bodies, geoms, home) -> SkinnedSurface:
@@ -453,11 +476,48 @@ class ArticulatorMeshes:
         out += [np.asarray(data.flexvert_xpos[f.vert_ids]) for f in self.flexes]
         return out
 
+    def deformable_with_normals(self, data: mujoco.MjData, qpos: np.ndarray
+                                ) -> tuple[list, list]:
+        """(vertices, unit vertex normals) (V, 3) of every deforming surface at ``data``
+        (the state of ``qpos``), the normals of all surfaces in one pass
+        (``artic_sim.render.scene.vertex_normals``). The last state's are kept: renderers
+        sharing these meshes (the panels of a frame) pose them once."""
+        from artic_sim.render.scene import vertex_normals
+
+        key = np.asarray(qpos, dtype=np.float64).tobytes()
+        if self._deform_memo is not None and self._deform_memo[0] == key:
+            return self._deform_memo[1], self._deform_memo[2]
+        verts = self.deformable_vertices_m(data)
+        if self._all_faces is None:
+            faces, off = [], 0
+            for v, f in zip(verts, self.deformable_faces()):
+                faces.append(f + off)
+                off += len(v)
+            self._all_faces = np.vstack(faces) if faces else np.zeros((0, 3), np.int32)
+        normals = []
+        if verts:
+            n = vertex_normals(np.vstack(verts), self._all_faces)
+            normals = np.split(n, np.cumsum([len(v) for v in verts])[:-1])
+        self._deform_memo = (key, verts, normals)
+        return verts, normals
+
     def deformable_faces(self) -> list[np.ndarray]:
         return [s.faces for s in self.skinned] + [f.faces for f in self.flexes]
 
     def deformable_parts(self) -> list[str]:
         return [s.part for s in self.skinned] + [f.part for f in self.flexes]
+
+    def deformable_views(self) -> list[str]:
+        """Where each deforming surface is drawn: "all", "cut" (the cutaway) or "full"."""
+        return [s.views for s in self.skinned] + ["all"] * len(self.flexes)
+
+    def deformable_closed(self) -> list[bool]:
+        """Whether each deforming surface is closed (else it is drawn double-sided)."""
+        return [s.closed for s in self.skinned] + [False] * len(self.flexes)
+
+    def deformable_rgba(self) -> list:
+        """Each deforming surface's own colour, or None (its part's)."""
+        return [s.rgba for s in self.skinned] + [None] * len(self.flexes)
 
     def faces(self) -> dict[str, np.ndarray]:
         """Triangles (F, 3) per part, indexing that part's rows of :meth:`posed_vertices_m`."""

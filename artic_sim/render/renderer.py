@@ -57,17 +57,20 @@ class Renderer:
         fast_shading: a light-weight Blinn-Phong shader instead of pyrender's PBR one.
         msaa_samples: multisample anti-aliasing samples (4, pyrender's default; 0 = off,
             about 3x faster on a CPU rasteriser).
+        anatomy: "shapes" (the model's own geoms), "vtl" (VocalTractLab's surfaces,
+            ``artic_sim.render.anatomy``) or "auto" (those where available, else the shapes).
     """
 
     def __init__(self, model, width: int = 480, height: int = 480,
                  views: Sequence = DEFAULT_VIEWS, show_coils: bool = True,
                  coil_sites: Sequence[str] = ("UL", "LL", "LI", "T1", "T2", "T3"),
-                 fast_shading: bool = True, msaa_samples: int = 4):
+                 fast_shading: bool = True, msaa_samples: int = 4, anatomy: str = "shapes"):
         import pyrender
 
         if width < 16 or height < 16:
             raise RenderError(f"image size {width}x{height} is too small (at least 16x16)")
-        self.meshes = model if isinstance(model, ArticulatorMeshes) else ArticulatorMeshes(model)
+        self.meshes = (model if isinstance(model, ArticulatorMeshes)
+                       else ArticulatorMeshes(model, anatomy=anatomy))
         self.width, self.height = int(width), int(height)
         aspect = self.width / self.height
         self.cameras = [v if isinstance(v, Camera) else default_camera(v, self.meshes, aspect)
@@ -80,8 +83,10 @@ class Renderer:
                                     ambient_light=(0.28, 0.28, 0.30))
         self._groups = rigid_groups(pyrender, self.scene, self.meshes,
                                     any(c.cutaway for c in self.cameras))
-        self._deform_materials = [material(pyrender, PART_RGBA.get(p, PART_RGBA["other"]))
-                                  for p in self.meshes.deformable_parts()]
+        self._deform_materials = [
+            material(pyrender, rgba or PART_RGBA.get(p, PART_RGBA["other"]))
+            for p, rgba in zip(self.meshes.deformable_parts(), self.meshes.deformable_rgba())]
+        self._deform_views = self.meshes.deformable_views()
         self._deform_faces = self.meshes.deformable_faces()
         self._deform_nodes: list = []
         self._init_markers(coil_sites if show_coils else ())
@@ -173,18 +178,22 @@ class Renderer:
             self.scene.set_pose(g.full, tf)
             if g.cut:
                 self.scene.set_pose(g.cut, tf)
-        deform = self.meshes.deformable_vertices_m(d)
+        deform, normals = self.meshes.deformable_with_normals(d, qpos)
         if not self._deform_nodes:
-            for verts, faces, mat in zip(deform, self._deform_faces, self._deform_materials):
+            lean = getattr(self._gl._renderer._forward_pass, "open_nodes", None)
+            for verts, norms, faces, mat, closed in zip(deform, normals, self._deform_faces,
+                                                        self._deform_materials,
+                                                        self.meshes.deformable_closed()):
                 prim = pyrender.Primitive(
-                    positions=verts.astype(np.float32),
-                    normals=vertex_normals(verts, faces).astype(np.float32),
+                    positions=verts.astype(np.float32), normals=norms.astype(np.float32),
                     indices=faces, material=mat)
-                self._deform_nodes.append(patches.in_order(self.scene.add(pyrender.Mesh([prim]))))
+                node = patches.in_order(self.scene.add(pyrender.Mesh([prim])))
+                self._deform_nodes.append(node)
+                if lean is not None and not closed:  # open: drawn double-sided
+                    lean.add(node)
         else:
-            for node, verts, faces in zip(self._deform_nodes, deform, self._deform_faces):
-                patches.update_vertex_buffer(self._gl, node.mesh.primitives[0], verts,
-                                             vertex_normals(verts, faces))
+            for node, verts, norms in zip(self._deform_nodes, deform, normals):
+                patches.update_vertex_buffer(self._gl, node.mesh.primitives[0], verts, norms)
         if self._coil_ids:
             self._set_markers("coils", d.site_xpos[self._coil_ids], self._coil_material)
         pts = None
@@ -219,6 +228,8 @@ class Renderer:
             else:
                 g.full.mesh.is_visible = not cam.cutaway
                 g.cut.mesh.is_visible = cam.cutaway
+        for node, where in zip(self._deform_nodes, self._deform_views):
+            node.mesh.is_visible = where == "all" or (where == "cut") == cam.cutaway
         self._camera_node.camera.yfov = cam.yfov_rad
         self.scene.set_pose(self._camera_node, cam.pose)
         self.scene.set_pose(self._head_light, cam.pose)
@@ -270,8 +281,9 @@ class Renderer:
                 continue
             node = g.cut if (cam.cutaway and g.cut) else g.full
             seg[node] = (255, 255, 255) if group_wanted(g) else (0, 0, 64)
-        for k, node in enumerate(self._deform_nodes):
-            seg[node] = (255, 255, 255) if deform_wanted(k) else (0, 0, 64)
+        for k, (node, where) in enumerate(zip(self._deform_nodes, self._deform_views)):
+            if where == "all" or (where == "cut") == cam.cutaway:
+                seg[node] = (255, 255, 255) if deform_wanted(k) else (0, 0, 64)
         for node in self._marker_nodes if markers else ():
             seg[node] = (0, 0, 64)
         color = self._render_camera(cam, flags=self._pyrender.RenderFlags.SEG,

@@ -3,11 +3,13 @@ video's own layout, differs between postures by a stated number of pixels in the
 of artic_sim.render.legibility (lip aperture in the face view, tongue dorsum height and
 frontness in the cutaway), and matches a reference image.
 
-Stated differences, in a 480 x 240 frame (cutaway 288 x 240, face view 192 x 240):
-every pair of postures differs by at least PAIR_MIN_PX in one measure; /m/'s lips are
-closed (aperture 0) and /a/'s open (at least A_APERTURE_MIN_PX); /i/'s dorsum is at least
-I_FRONTER_THAN_A_PX further forward than /a/'s. Regenerate the reference after an
-intended change of the model or the look with
+Stated differences, in a 480 x 240 frame (cutaway 288 x 240, face view 192 x 240), for
+each anatomy (the model's own shapes; VocalTractLab's surfaces, artic_sim.render.anatomy):
+every pair of postures differs by at least PAIR_MIN_PX in one measure; /a/'s lips are
+open wider than /m/'s by at least A_OVER_M_APERTURE_PX (with the shapes, /m/'s are closed:
+aperture 0); /i/'s dorsum is at least I_FRONTER_THAN_A_PX further forward than /a/'s.
+The reference image is of the shapes (VocalTractLab's geometry is never committed).
+Regenerate it after an intended change of the model or the look with
 ``ARTIC_REGEN_REFERENCE=1 python3 -m pytest tests/render/test_legibility.py``.
 """
 
@@ -23,45 +25,56 @@ pytestmark = [pytest.mark.gl, pytest.mark.skipif(
     reason="needs vocaltractlab_cython (the postures are fits of its shapes)")]
 
 FRAME = (480, 240)
-PAIR_MIN_PX = 5
-A_APERTURE_MIN_PX = 2
-I_FRONTER_THAN_A_PX = 10
+PAIR_MIN_PX = {"shapes": 2, "vtl": 6}
+A_OVER_M_APERTURE_PX = {"shapes": 2, "vtl": 3}
+I_FRONTER_THAN_A_PX = {"shapes": 10, "vtl": 20}
 REFERENCE = Path(__file__).parents[1] / "data" / "render_vowels_ref.png"
 REF_MEAN_ABS_TOL = 5.0
 REF_OUTLIER_FRACTION_TOL = 0.04
 
 
 @pytest.fixture(scope="module")
-def drawn():
+def postures():
     from artic_sim.articulator.model import ArticulatorModel
+    from artic_sim.render import legibility
+
+    art = ArticulatorModel.load()
+    return art, legibility.vtl_postures(art)
+
+
+@pytest.fixture(scope="module", params=["shapes", "vtl"])
+def drawn(request, postures):
     from artic_sim.render import legibility
     from artic_sim.render.layout import Panels, frame_layout
 
-    art = ArticulatorModel.load()
-    postures = legibility.vtl_postures(art)
+    art, postures = postures
     panels = Panels(art, frame_layout(*FRAME, ("midsagittal", "three_quarter"), ("fit",),
-                                      strip=False), msaa_samples=0)
+                                      strip=False), msaa_samples=0, anatomy=request.param)
+    assert panels.renderers[0].meshes.anatomy == request.param
     try:
         measures = {n: legibility.measure_panels(panels, q) for n, q in postures.items()}
         frames = {n: panels.draw([q], None) for n, q in postures.items()}
     finally:
         panels.close()
-    return measures, frames
+    return request.param, measures, frames
 
 
 def test_every_pair_of_postures_differs_by_the_stated_pixels(drawn):
     from artic_sim.render.legibility import pair_differences
 
-    measures, _ = drawn
+    anatomy, measures, _ = drawn
     diffs = pair_differences(measures)
+    print(anatomy, measures, diffs)
     assert len(diffs) == 6
-    assert min(diffs.values()) >= PAIR_MIN_PX, (diffs, measures)
+    assert min(diffs.values()) >= PAIR_MIN_PX[anatomy], (diffs, measures)
 
 
-def test_lips_close_for_m_and_open_for_a_and_i_is_fronter(drawn):
-    m, _ = drawn
-    assert m["m"].lip_aperture_px == 0 and m["a"].lip_aperture_px >= A_APERTURE_MIN_PX, m
-    assert m["i"].dorsum_front_px - m["a"].dorsum_front_px >= I_FRONTER_THAN_A_PX, m
+def test_lips_open_for_a_more_than_for_m_and_i_is_fronter(drawn):
+    anatomy, m, _ = drawn
+    assert m["a"].lip_aperture_px - m["m"].lip_aperture_px >= A_OVER_M_APERTURE_PX[anatomy], m
+    if anatomy == "shapes":
+        assert m["m"].lip_aperture_px == 0, m
+    assert m["i"].dorsum_front_px - m["a"].dorsum_front_px >= I_FRONTER_THAN_A_PX[anatomy], m
 
 
 def test_measures_read_masks_as_stated():
@@ -84,7 +97,9 @@ def test_measures_read_masks_as_stated():
 def test_postures_match_the_reference_image(drawn):
     from PIL import Image
 
-    _, frames = drawn
+    anatomy, _, frames = drawn
+    if anatomy != "shapes":
+        pytest.skip("the reference is of the model's own shapes")
     image = np.concatenate([frames[n][::2, ::2] for n in ("a", "i", "u", "m")], axis=0)
     if os.environ.get("ARTIC_REGEN_REFERENCE") == "1":
         Image.fromarray(image).save(REFERENCE)

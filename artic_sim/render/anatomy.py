@@ -1,0 +1,218 @@
+"""VocalTractLab's surfaces (``artic_sim.render.vtl_meshes``) placed in the model frame and
+skinned to the model's bodies, as ``artic_sim.render.meshes.SkinnedSurface``.
+
+Placement: the 2-D similarity (``artic_sim.articulator.calibrate.similarity_fit``) that
+maps VocalTractLab's six coils of its neutral shape onto the model's coil sites at the
+rest posture maps every vertex's (x, y) onto the model's (x, z); the lateral z is scaled
+alike onto the model's y (VocalTractLab's one-sided surfaces, z <= 0, land on y >= 0:
+the half the cutaway camera at -y keeps).
+
+Bones (bodies found by part, ``artic_sim.render.meshes.body_part``, never by count):
+
+    tongue               every tongue body, weighted by distance (below)
+    upper lip            the upper lip's body and the skull
+    lower lip            the lower lip's body and the jaw
+    lower cover          the jaw and the skull (the floor of the mouth opens with the jaw)
+    lower teeth          the jaw, rigidly
+    the rest             the skull, rigidly (teeth, palate and pharynx cover, velum, uvula,
+                         epiglottis)
+
+Weights: inverse distance to the power :data:`IDW_POWER` from each vertex to each
+candidate body's own geoms at the rest posture, the two largest kept and normalised
+(linear-blend skinning, ``SkinnedSurface.posed_m``).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import mujoco
+import numpy as np
+
+from artic_sim.conventions import COILS
+from artic_sim.render.meshes import SkinnedSurface, body_part, primitive_mesh
+
+COIL_SITES = COILS  # VocalTractLab's coils (``artic_sim.corpora.vtl``), in this order
+IDW_POWER = 2.0
+MAX_BONES = 3
+TEETH_RGBA = (0.97, 0.96, 0.90, 1.0)
+GUM_RGBA = (0.86, 0.52, 0.55, 1.0)  # covers (gums, palate, pharynx wall)
+SOFT_RGBA = (0.80, 0.48, 0.52, 1.0)  # velum, uvula, epiglottis
+LIP_RGBA = (0.80, 0.42, 0.36, 1.0)
+TONGUE_RGBA = (0.90, 0.22, 0.34, 1.0)
+SECTION_RGBA = (0.75, 0.16, 0.26, 1.0)  # the tongue's cut face, a little darker
+
+
+def grid_faces(ribs: int, points: int) -> np.ndarray:
+    """Triangles (F, 3) of a ribs x points vertex grid (row-major), two per quad."""
+    r, p = np.meshgrid(np.arange(ribs - 1), np.arange(points - 1), indexing="ij")
+    a = (r * points + p).ravel()
+    b, c, d = a + points, a + points + 1, a + 1
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int32)
+
+
+def section_fan(contour: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A filled section (vertices (n + 1, 3), faces (n - 1, 3)) of a contour (n, 3): a fan
+    from the midpoint of its ends (the tongue's midsagittal section from its dorsum
+    contour, root to tip, closed along the chord below)."""
+    centre = 0.5 * (contour[0] + contour[-1])
+    verts = np.vstack([contour, centre[None]])
+    k = np.arange(len(contour) - 1)
+    return verts, np.stack([k, k + 1, np.full_like(k, len(contour))], 1).astype(np.int32)
+
+
+def _drop_degenerate(verts: np.ndarray, faces: np.ndarray, eps_m2: float = 1e-12) -> np.ndarray:
+    tri = verts[faces]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    return faces[area > eps_m2]
+
+
+def _site_positions(m: mujoco.MjModel, d: mujoco.MjData, names) -> np.ndarray:
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in names]
+    return d.site_xpos[ids].copy()
+
+
+def placement(coils_cm: np.ndarray, model_coils_m: np.ndarray):
+    """A function (V, 3) VocalTractLab cm -> (V, 3) model m (see the module)."""
+    from artic_sim.articulator.calibrate import similarity_fit
+
+    s, theta, t, _ = similarity_fit(coils_cm[:, :2], model_coils_m[:, [0, 2]])
+    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+
+    def to_model(v_cm: np.ndarray) -> np.ndarray:
+        xz = s * v_cm[:, :2] @ rot.T + t
+        return np.stack([xz[:, 0], -s * v_cm[:, 2], xz[:, 1]], axis=1)
+
+    return to_model
+
+
+class _Bodies:
+    """The model's bodies by role, and each body's own geometry at the rest posture."""
+
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData):
+        self.m, self.d = m, d
+        parts = [body_part(m, b) for b in range(m.nbody)]
+        self.tongue = [b for b in range(1, m.nbody) if parts[b] == "tongue"]
+        jaw = [b for b in range(1, m.nbody) if parts[b] == "jaw"]
+        lips = sorted((b for b in range(1, m.nbody) if parts[b] == "lips"),
+                      key=lambda b: -d.xpos[b][2])  # upper first
+        skull = [b for b in range(1, m.nbody) if parts[b] == "skull"
+                 and int(m.body_weldid[b]) == 0]
+        self.skull = skull[0] if skull else 0
+        self.jaw = jaw[0] if jaw else self.skull
+        self.upper_lip = lips[0] if lips else self.skull
+        self.lower_lip = lips[-1] if len(lips) > 1 else self.jaw
+        self._points: dict = {}
+
+    def centre(self, ids) -> np.ndarray:
+        """The mean of the rest positions of bodies ``ids`` (3,) m."""
+        return np.mean([self.d.xpos[b] for b in ids] or [self.d.xpos[self.skull]], axis=0)
+
+    def points(self, b: int) -> np.ndarray:
+        """Vertices (n, 3) m of body ``b``'s geoms at the rest posture (its origin if none)."""
+        if b not in self._points:
+            m, d = self.m, self.d
+            pts = [d.xpos[b][None]]
+            for g in np.flatnonzero(m.geom_bodyid == b):
+                mesh = primitive_mesh(m, int(g))
+                if mesh is not None:
+                    pts.append(mesh[0] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g])
+            self._points[b] = np.vstack(pts)
+        return self._points[b]
+
+
+def skin_weights(verts_m: np.ndarray, bodies: _Bodies, candidates) -> tuple[list, np.ndarray]:
+    """(bone body ids, weights (V, K)): inverse-distance weights to the candidates' own
+    geometry, at most :data:`MAX_BONES` per vertex."""
+    cands = list(dict.fromkeys(candidates))
+    if len(cands) == 1:
+        return cands, np.ones((len(verts_m), 1))
+    dist = np.stack([np.sqrt(((verts_m[:, None] - bodies.points(b)[None]) ** 2).sum(-1)).min(1)
+                     for b in cands], axis=1)
+    w = 1.0 / np.maximum(dist, 1e-5) ** IDW_POWER
+    if w.shape[1] > MAX_BONES:
+        cut = np.sort(w, axis=1)[:, -MAX_BONES][:, None]
+        w = np.where(w >= cut, w, 0.0)
+    return cands, w / w.sum(axis=1, keepdims=True)
+
+
+def _roles(b: _Bodies) -> dict:
+    """Surface name (without "_half") -> (part, candidate bodies, colour)."""
+    return {
+        "tongue": ("tongue", b.tongue or [b.skull], TONGUE_RGBA),
+        "upper_lip": ("lips", [b.upper_lip, b.skull], LIP_RGBA),
+        "lower_lip": ("lips", [b.lower_lip, b.jaw], LIP_RGBA),
+        "lower_cover": ("jaw", [b.jaw, b.skull], GUM_RGBA),
+        "lower_teeth": ("jaw", [b.jaw], TEETH_RGBA),
+        "upper_teeth": ("skull", [b.skull], TEETH_RGBA),
+        "upper_cover": ("skull", [b.skull], GUM_RGBA),
+        "velum": ("skull", [b.skull], SOFT_RGBA),
+        "uvula": ("skull", [b.skull], SOFT_RGBA),
+        "epiglottis": ("skull", [b.skull], SOFT_RGBA),
+    }
+
+
+def vtl_surfaces(mj_model: mujoco.MjModel, home_qpos: np.ndarray, data: dict,
+                 coil_names=COIL_SITES) -> list[SkinnedSurface]:
+    """The surfaces of ``data`` (``vtl_meshes.load_surfaces``) placed and skinned to
+    ``mj_model`` at ``home_qpos``. One-sided surfaces are drawn in the cutaway only, the
+    two-sided ones in the other views; the tongue in all."""
+    d = mujoco.MjData(mj_model)
+    d.qpos[:] = home_qpos
+    mujoco.mj_kinematics(mj_model, d)
+    to_model = placement(np.asarray(data["coils_cm"]),
+                         _site_positions(mj_model, d, coil_names))
+    bodies = _Bodies(mj_model, d)
+    roles = _roles(bodies)
+    out = []
+    for name, grid in data["surfaces"].items():
+        base = name[:-len("_half")] if name.endswith("_half") else name
+        if base not in roles:
+            continue
+        part, cands, rgba = roles[base]
+        if name.endswith("_half") and base == "velum":  # one-sided only: mirrored for the face
+            grid = np.concatenate([grid, grid[:, ::-1] * [1, 1, -1]], axis=1)
+        views = ("cut" if name.endswith("_half") and base != "velum"
+                 else ("all" if base in ("velum", "uvula", "epiglottis") else "full"))
+        out.append(_surface(name, part, cands, rgba, views, to_model(grid.reshape(-1, 3)),
+                            grid_faces(*grid.shape[:2]), bodies))
+        if base == "tongue":  # for the cutaway: its far half and its midsagittal section
+            mid = grid.shape[1] // 2
+            half = grid[:, :mid + 1]
+            out.append(_surface("tongue_half", part, cands, rgba, "cut",
+                                to_model(half.reshape(-1, 3)), grid_faces(*half.shape[:2]),
+                                bodies))
+            out.append(_surface("tongue_section", part, cands, SECTION_RGBA, "cut",
+                                *section_fan(to_model(grid[:, mid])), bodies))
+    return out
+
+
+def _surface(name, part, cands, rgba, views, verts, faces, bodies) -> SkinnedSurface:
+    """One placed surface, its degenerate triangles dropped, skinned to ``cands``."""
+    ids, w = skin_weights(verts, bodies, cands)
+    return _skinned(name, part, ids, w, verts, _drop_degenerate(verts, faces), bodies.d, rgba,
+                    views)
+
+
+def _skinned(name, part, ids, weights, verts, faces, d, rgba, views) -> SkinnedSurface:
+    body_ids = np.asarray(ids, dtype=int)
+    rot = d.xmat[body_ids].reshape(-1, 3, 3)
+    pos = d.xpos[body_ids]
+    local = np.einsum("kji,kvj->kvi", rot, verts[None] - pos[:, None])
+    return SkinnedSurface(name, part, body_ids, weights, local, faces, rgba=rgba, views=views,
+                          closed=False)
+
+
+def load(mj_model: mujoco.MjModel, home_qpos: np.ndarray) -> Optional[list]:
+    """The placed VocalTractLab surfaces of ``mj_model``, or None where VocalTractLab's
+    meshes are not to be had (``vtl_meshes.load_surfaces`` says why)."""
+    from artic_sim.render.vtl_meshes import _note, load_surfaces
+
+    missing = [s for s in COIL_SITES
+               if mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_SITE, s) < 0]
+    if missing:
+        _note(f"the model has no coil site {missing[0]} to place VocalTractLab's anatomy by: "
+              f"it is drawn with its own shapes")
+        return None
+    data = load_surfaces()
+    return None if data is None else vtl_surfaces(mj_model, home_qpos, data)
