@@ -63,16 +63,29 @@ def waveform_image(audio: np.ndarray, n_cols: int, height: int) -> np.ndarray:
 
 def spectrogram_image(audio: np.ndarray, rate_hz: float, n_cols: int, height: int
                       ) -> np.ndarray:
-    """(height, n_cols, 3) uint8: the log power spectra, 0 Hz at the bottom."""
-    from artic_sim.speech.features import audio_power_spectra
+    """(height, n_cols, 3) uint8: the log power spectra, 0 Hz at the bottom.
 
-    power = audio_power_spectra(audio, rate_hz)  # (T, bins) at 200 Hz
-    db = 10.0 * np.log10(np.maximum(power, 1e-12))
-    level = (db - (db.max() - DYNAMIC_RANGE_DB)) / DYNAMIC_RANGE_DB
-    cols = _resize_columns(level, n_cols)  # (n_cols, bins)
-    bins = np.minimum(((np.arange(height)[::-1] + 0.5) * power.shape[1] / height).astype(int),
-                      power.shape[1] - 1)
-    return _colormap(cols[:, bins].T)
+    The 200 Hz frame spectra (``audio_power_spectra``) a block of frames at a time
+    (``artic_sim.speech.chunked.power_blocks``), each column's frame and rows kept: the
+    memory is the image's, not the whole (T, 513) spectra's (GBs for a long recording)."""
+    from artic_sim.speech.chunked import power_blocks
+    from artic_sim.speech.features import N_FFT, n_frames
+
+    x = np.asarray(audio)
+    n = n_frames(len(x), rate_hz)
+    n_bins = N_FFT // 2 + 1
+    frame = _resize_columns(np.arange(n), n_cols)  # each column's frame
+    bins = np.minimum(((np.arange(height)[::-1] + 0.5) * n_bins / height).astype(int),
+                      n_bins - 1)
+    db = np.empty((height, n_cols))
+    db_max = -np.inf
+    for a, power in power_blocks(x, rate_hz):
+        block_db = 10.0 * np.log10(np.maximum(power, 1e-12))
+        db_max = max(db_max, float(block_db.max()))
+        sel = (frame >= a) & (frame < a + len(power))
+        db[:, sel] = block_db[frame[sel] - a][:, bins].T
+    level = (db - (db_max - DYNAMIC_RANGE_DB)) / DYNAMIC_RANGE_DB
+    return _colormap(level)
 
 
 class SpeechStrip:

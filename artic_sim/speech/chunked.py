@@ -174,6 +174,35 @@ def power_spectra(speech: Speech16k, start: int, stop: int) -> np.ndarray:
     return (spec.real**2 + spec.imag**2) / np.sum(window**2)
 
 
+class _Samples16k:
+    """16 kHz samples in memory with the interface of :class:`Speech16k`."""
+
+    def __init__(self, x: np.ndarray, n_frames: int):
+        self.x, self.n_samples, self.n_frames = x, len(x), int(n_frames)
+
+    def samples(self, start: int, stop: int) -> np.ndarray:
+        return self.x[max(0, int(start)):max(0, min(self.n_samples, int(stop)))]
+
+
+def power_blocks(audio: np.ndarray, rate_hz: float, block_frames: int = 4000
+                 ) -> Iterator[tuple[int, np.ndarray]]:
+    """(first frame, power spectra (k, N_FFT/2 + 1)) of consecutive blocks of
+    ``features.audio_power_spectra(audio, rate_hz)``'s rows (checked and resampled as it
+    does), without its whole (T, 513) array and the frames' windows at once."""
+    from artic_sim.io.audio import resample
+    from artic_sim.speech.features import _check_audio, n_frames
+
+    x = _check_audio(audio, rate_hz, None)
+    n = n_frames(len(x), rate_hz)
+    if n < 1:
+        raise DataError(f"audio is too short ({len(x)} samples, under one 5 ms frame)")
+    if rate_hz != AUDIO_RATE_HZ:
+        x = resample(x, rate_hz, AUDIO_RATE_HZ)
+    speech = _Samples16k(x, n)
+    for a in range(0, n, int(block_frames)):
+        yield a, power_spectra(speech, a, a + int(block_frames))
+
+
 def feature_blocks(speech: Speech16k, spec, block_frames: int,
                    start: int = 0, stop: Optional[int] = None) -> Iterator[tuple[int, np.ndarray]]:
     """(first frame, raw features (k, spec.width) float32) of consecutive blocks."""
