@@ -278,3 +278,22 @@ def test_inversion_workers_give_the_serial_result(tmp_path, kind):
         assert (busy_s is None) == (k == "serial")
     assert out["serial"].shape == (source.n_frames, 12)
     np.testing.assert_array_equal(out[kind], out["serial"])
+
+
+def test_block_seconds_option(tmp_path, capsys):
+    """--block-seconds S: blocks of S x 200 frames (0: the whole input); a negative one is
+    refused with one line."""
+    from artic_sim.cli.main import sim_animate
+
+    np.save(tmp_path / "f.npy", np.load(examples_dir() / "example_features.npy")[:120])
+    for seconds, frames in (("0.25", 50), ("0", 120)):
+        out = tmp_path / f"out{seconds}"
+        assert sim_animate([str(tmp_path / "f.npy"), "--out", str(out), "--no-video", "--quiet",
+                            "--controls", "analytic", "--no-plots", "--block-seconds",
+                            seconds]) == 0
+        assert json.loads((out / "report.json").read_text())["block_frames"] == frames
+    np.testing.assert_array_equal(np.load(tmp_path / "out0.25" / "ema_pred.npy"),
+                                  np.load(tmp_path / "out0" / "ema_pred.npy"))
+    assert sim_animate([str(tmp_path / "f.npy"), "--out", str(tmp_path / "bad"), "--no-video",
+                        "--quiet", "--block-seconds", "-1"]) == 2
+    assert "--block-seconds" in capsys.readouterr().err and not (tmp_path / "bad").exists()
