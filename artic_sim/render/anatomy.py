@@ -5,7 +5,9 @@ Placement: the 2-D similarity (``artic_sim.articulator.calibrate.similarity_fit`
 maps VocalTractLab's six coils of its neutral shape onto the model's coil sites at the
 rest posture maps every vertex's (x, y) onto the model's (x, z); the lateral z is scaled
 alike onto the model's y (VocalTractLab's one-sided surfaces, z <= 0, land on y >= 0:
-the half the cutaway camera at -y keeps).
+the half the cutaway camera at -y keeps). The model is not JD3 coil for coil (the coils
+land within a few millimetres; the model's lip coils lie in front of JD3's lips): the
+surfaces keep VocalTractLab's shapes rather than being warped onto the coils.
 
 Bones (bodies found by part, ``artic_sim.render.meshes.body_part``, never by count):
 
@@ -34,6 +36,7 @@ from artic_sim.render.meshes import SkinnedSurface, body_part, primitive_mesh
 
 COIL_SITES = COILS  # VocalTractLab's coils (``artic_sim.corpora.vtl``), in this order
 IDW_POWER = 2.0
+INSIDE = ("upper_cover", "lower_cover")  # two-sided covers: inside the head, not drawn
 MAX_BONES = 3
 TEETH_RGBA = (0.97, 0.96, 0.90, 1.0)
 GUM_RGBA = (0.86, 0.52, 0.55, 1.0)  # covers (gums, palate, pharynx wall)
@@ -174,6 +177,8 @@ def vtl_surfaces(mj_model: mujoco.MjModel, home_qpos: np.ndarray, data: dict,
             grid = np.concatenate([grid, grid[:, ::-1] * [1, 1, -1]], axis=1)
         views = ("cut" if name.endswith("_half") and base != "velum"
                  else ("all" if base in ("velum", "uvula", "epiglottis") else "full"))
+        if views == "full" and base in INSIDE:
+            continue
         out.append(_surface(name, part, cands, rgba, views, to_model(grid.reshape(-1, 3)),
                             grid_faces(*grid.shape[:2]), bodies))
         if base == "tongue":  # for the cutaway: its far half and its midsagittal section
@@ -184,7 +189,21 @@ def vtl_surfaces(mj_model: mujoco.MjModel, home_qpos: np.ndarray, data: dict,
                                 bodies))
             out.append(_surface("tongue_section", part, cands, SECTION_RGBA, "cut",
                                 *section_fan(to_model(grid[:, mid])), bodies))
+    lips = [to_model(data["surfaces"][n].reshape(-1, 3)) for n in ("upper_lip", "lower_lip")
+            if n in data["surfaces"]]
+    if lips:
+        out.append(face_skin(np.vstack(lips), bodies))
     return out
+
+
+def face_skin(lips_m: np.ndarray, bodies: _Bodies) -> SkinnedSurface:
+    """The lower face's skin around the lips (``artic_sim.render.face``), face views only."""
+    from artic_sim.render import face
+
+    verts, ring, angle = face.face_grid(lips_m)
+    ids = [bodies.upper_lip, bodies.lower_lip, bodies.skull, bodies.jaw]
+    return _skinned("face", "face", ids, face.face_weights(ring, angle), verts,
+                    face.ring_faces(), bodies.d, face.SKIN_RGBA, "full")
 
 
 def _surface(name, part, cands, rgba, views, verts, faces, bodies) -> SkinnedSurface:

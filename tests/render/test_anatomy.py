@@ -69,7 +69,7 @@ def test_surfaces_replace_the_models_shapes(vtl_meshes):
     assert meshes.anatomy == "vtl"
     names = {s.name for s in meshes.skinned}
     assert {"tongue", "upper_lip", "lower_lip", "upper_teeth", "lower_teeth",
-            "upper_cover", "tongue_section"} <= names
+            "upper_cover_half", "tongue_section", "face"} <= names
     assert meshes.rigid == []  # the model's own shapes are replaced
 
 
@@ -148,3 +148,35 @@ def test_without_vocaltractlab_a_note_and_the_models_shapes():
     assert proc.stdout.split() == ["shapes", "True"]
     notes = [ln for ln in proc.stderr.splitlines() if ln.startswith("note:")]
     assert len(notes) == 1 and "vocaltractlab_cython is not installed" in notes[0]
+
+
+@needs_vtl
+def test_face_skin_drops_with_the_jaw_and_keeps_its_top_on_the_skull(vtl_meshes):
+    """The skin's chin (outer ring, below the mouth) follows the jaw, its top (outer ring,
+    above) stays with the skull, its inner edge moves with the lips."""
+    from artic_sim.render import face
+
+    art, meshes = vtl_meshes
+    k = [s.name for s in meshes.skinned].index("face")
+    q = meshes.home_qpos.copy()
+    q[art.qpos_index("jaw_open")] += 0.2
+    v0 = meshes.deformable_vertices_m(meshes.kinematics(meshes.home_qpos))[k]
+    v1 = meshes.deformable_vertices_m(meshes.kinematics(q))[k]
+    grid0 = v0.reshape(face.N_RINGS, face.N_ANGLES, 3)
+    grid1 = v1.reshape(face.N_RINGS, face.N_ANGLES, 3)
+    top, chin = face.N_ANGLES // 4, 3 * face.N_ANGLES // 4
+    assert np.allclose(grid0[-1, top], grid1[-1, top], atol=1e-9)
+    assert grid0[-1, chin, 2] - grid1[-1, chin, 2] > 0.003  # the chin drops
+    assert grid0[0, chin, 2] - grid1[0, chin, 2] > 0.003  # with the lower lip
+
+
+@needs_vtl
+@pytest.mark.gl
+def test_face_is_drawn_in_the_face_view_only(vtl_meshes):
+    from artic_sim.render.renderer import Renderer
+
+    art, meshes = vtl_meshes
+    with Renderer(meshes, 96, 96, views=("midsagittal", "three_quarter"), msaa_samples=0) as r:
+        r.set_state(meshes.home_qpos)
+        assert r.part_mask(["face"], 0).mean() == 0.0
+        assert r.part_mask(["face"], 1).mean() > 0.2
