@@ -16,7 +16,8 @@ instead of ema/, the coils mapped to JD3's frame). The calibration is estimated 
 (artic_sim.articulator.geometry) and fits and simulates the scaled model.
 
     python3 benchmarks/eval_coils.py artic_sim/assets/examples/example_ema.npy
-    python3 benchmarks/eval_coils.py --corpus corpora/multi --speakers m30,m08,f35 --raw --json out.json
+    python3 benchmarks/eval_coils.py --corpus corpora/multi2 --speakers m30,m08,f35 --raw \
+        --fileset corpora/multi2/filesets/testfiles.txt --json out.json
 """
 
 from __future__ import annotations
@@ -39,12 +40,16 @@ from artic_sim.conventions import COILS  # noqa: E402
 PATHS = ("analytic", "physics")
 
 
-def corpus_clips(root, speakers, raw: bool) -> list[tuple[str, Path]]:
-    """(speaker, EMA path) of every utterance of ``speakers`` in a multi-speaker corpus."""
+def corpus_clips(root, speakers, raw: bool, only=None) -> list[tuple[str, Path]]:
+    """(speaker, EMA path) of every utterance of ``speakers`` in a multi-speaker corpus
+    (only those in ``only``, a set of utterance ids, when given: a corpus still being
+    extended gives the same clips)."""
     folder = Path(root) / ("ema_raw" if raw else "ema")
     clips = []
     for utt, speaker in _utterance_speakers(Path(root)):
         path = folder / f"{utt}.ema"
+        if only is not None and utt not in only:
+            continue
         if speaker in speakers and path.is_file():
             clips.append((speaker, path))
     return clips
@@ -142,6 +147,7 @@ def main(argv=None) -> int:
     ap.add_argument("ema", nargs="*", help="EMA clips (.npy (T, 12) cm or EST .ema)")
     ap.add_argument("--corpus", help="multi-speaker corpus root (utterances.tsv)")
     ap.add_argument("--speakers", default="", help="comma-separated speakers of --corpus")
+    ap.add_argument("--fileset", help="only the utterances listed in this file (one id a line), e.g. ROOT/filesets/testfiles.txt")
     ap.add_argument("--raw", action="store_true", help="the speakers' own coils (ema_raw/), not JD3's frame")
     ap.add_argument("--per-speaker", action="store_true", help="one calibration per speaker (all its clips)")
     ap.add_argument("--geometry", action="store_true", help="also fit the speaker's anatomical scales")
@@ -156,7 +162,10 @@ def main(argv=None) -> int:
 
     clips = [("", Path(p)) for p in args.ema]
     if args.corpus:
-        clips += corpus_clips(args.corpus, [s for s in args.speakers.split(",") if s], args.raw)
+        only = None
+        if args.fileset:
+            only = {line.strip() for line in Path(args.fileset).read_text().splitlines() if line.strip()}
+        clips += corpus_clips(args.corpus, [s for s in args.speakers.split(",") if s], args.raw, only)
     if not clips:
         ap.error("no EMA clips")
     model = ArticulatorModel.load(args.articulator)

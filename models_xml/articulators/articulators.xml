@@ -1,6 +1,6 @@
 <!-- artic-sim articulators: fixed skull (upper teeth, hard palate, velum, pharyngeal wall),
      jaw on a condylar hinge + slide, upper and lower lips, a 6-segment tongue carried by
-     the jaw, 16 muscles on tendons.  Every coordinate in the region files is the rest
+     the jaw, 26 muscles on tendons.  Every coordinate in the region files is the rest
      (home) position in the model frame, in metres: all bodies have their frame at the
      origin and world-aligned at rest, and every joint is placed by its anchor (pos).
      Derivation of every number: README.md. -->
@@ -44,7 +44,7 @@
           <joint type="hinge" axis="0 1 0" stiffness="1.0" damping="0.01" armature="0.00002"/>
         </default>
         <default class="tongue_stretch">
-          <joint type="slide" stiffness="15000" damping="30" armature="0.005" range="-0.004 0.005"/>
+          <joint type="slide" stiffness="10000" damping="25" armature="0.005" range="-0.004 0.005"/>
         </default>
       </default>
       <default class="coil">

@@ -25,6 +25,14 @@
       <joint joint="ul_raise" coef="0.3"/>
       <joint joint="ll_raise" coef="-0.3"/>
     </fixed>
+    <!-- its upper and lower lip portions (separately innervated: buccal and marginal
+         mandibular branches of the facial nerve), each the whole ring's terms of one lip -->
+    <fixed name="orbicularis_oris_superior" class="tendon">
+      <joint joint="ul_protrude" coef="-1"/> <joint joint="ul_raise" coef="0.3"/>
+    </fixed>
+    <fixed name="orbicularis_oris_inferior" class="tendon">
+      <joint joint="ll_protrude" coef="-1"/> <joint joint="ll_raise" coef="-0.3"/>
+    </fixed>
     <spatial name="levator_labii_superioris" class="tendon">
       <site site="levator_labii_origin"/> <site site="ul_levator_insertion"/>
     </spatial>
@@ -49,6 +57,11 @@
     </spatial>
     <spatial name="styloglossus" class="tendon">
       <site site="styloid"/> <site site="sg_insertion"/>
+    </spatial>
+    <!-- styloglossus, anterior portion: its fibres continue along the side of the tongue to
+         the blade (segment 4), so the blade is pulled back and up apart from the dorsum -->
+    <spatial name="styloglossus_anterior" class="tendon">
+      <site site="styloid"/> <site site="sga_insertion"/>
     </spatial>
     <!-- tongue, intrinsic: a fibre at distance r from the centreline changes length by
          d(stretch) + r d(bend) on the dorsal side and d(stretch) - r d(bend) on the
@@ -90,6 +103,20 @@
       <joint joint="tongue_stretch1" coef="-1"/> <joint joint="tongue_stretch2" coef="-1"/>
       <joint joint="tongue_stretch3" coef="-1"/> <joint joint="tongue_stretch4" coef="-1"/>
       <joint joint="tongue_stretch5" coef="-1"/>
+    </fixed>
+    <!-- regional transversus: the same over the blade and tip (segments 4-5) or the dorsum
+         and root (segments 1-3) alone (bunching one region while the other is still) -->
+    <fixed name="transversus_anterior" class="tendon">
+      <joint joint="tongue_stretch4" coef="-1"/> <joint joint="tongue_stretch5" coef="-1"/>
+    </fixed>
+    <fixed name="transversus_posterior" class="tendon">
+      <joint joint="tongue_stretch1" coef="-1"/> <joint joint="tongue_stretch2" coef="-1"/>
+      <joint joint="tongue_stretch3" coef="-1"/>
+    </fixed>
+    <!-- mylohyoid: the sling of the floor of the mouth under the tongue; shortening lifts
+         the floor and with it the tongue body (root raising) -->
+    <fixed name="mylohyoid" class="tendon">
+      <joint joint="tongue_root_z" coef="-1"/>
     </fixed>
   </tendon>
 </mujoco>

@@ -38,6 +38,7 @@
             <inertial pos="-0.0226 0 0.0013" mass="0.015" diaginertia="1.5e-7 1.5e-7 1.5e-7"/>
             <geom name="tongue4" type="capsule" size="0.005" fromto="-0.0282 0 0.0031 -0.0171 0 -0.0004"/>
             <site name="gga_insertion" class="attachment" pos="-0.0242 0 -0.0034"/>
+            <site name="sga_insertion" class="attachment" pos="-0.0250 0 0.0030"/>
             <body name="tongue5">
               <joint name="tongue_stretch5" class="tongue_stretch" axis="0.9537 0 -0.3007"/>
               <joint name="tongue_bend5" class="tongue_bend" stiffness="0.3" pos="-0.0171 0 -0.0004" range="-0.8 0.8"/>

@@ -108,11 +108,13 @@ def _articulator():
 def test_articulator_known_optimum_is_recovered():
     """Targets made by the articulator model from known smooth activations are recovered.
 
-    The 20 muscles are redundant for the 12 coil coordinates: d coil / d a has rank <= 12,
+    The 26 muscles are redundant for the 12 coil coordinates: d coil / d a has rank <= 12,
     so activations are only identifiable in its row space. The test checks that (1) the coils
-    are recovered to 0.05 mm and the posture to 0.5 deg / 0.15 mm per joint (the posture is
-    only seen through the coils: the tongue root's advance trades against its bends by up to
-    ~0.1 mm at the optimum, which (3) shows is no worse than the true posture), (2) the part of
+    are recovered to 0.05 mm and the posture to 0.5 deg / 0.25 mm per joint (the posture is
+    only seen through the coils: the tongue root's height and advance trade against its bends
+    at the optimum, by ~0.1 mm with model 0.2.0's 20 muscles and 0.19 mm with 0.3.0's 26,
+    whose mylohyoid moves the root height alone; (3) shows the fitted posture is no worse
+    than the true one, so the tolerance is the model's, not the solver's), (2) the part of
     the activation error that the coils can see (the row space of d coil / d a, singular
     values > 1 mm per unit activation) is below 0.02, and (3) the fitted solution takes no
     higher objective than the true one would (effort + smoothness, same previous frame): it
@@ -143,7 +145,7 @@ def test_articulator_known_optimum_is_recovered():
     dq = np.abs(res.qpos - qpos)
     hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
     assert np.degrees(dq[:, hinge]).max() < 0.5
-    assert (dq[:, ~hinge] * 1000).max() < 0.15
+    assert (dq[:, ~hinge] * 1000).max() < 0.25
     for k in range(0, n, 8):
         _, fq, fa, _, jc = fitter.problem.terms(qpos[k], acts[k])[:5]
         jac = jc @ -np.linalg.solve(fq, fa)  # d coil (mm) / d a

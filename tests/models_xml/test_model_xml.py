@@ -47,7 +47,7 @@ def _run(m, ctrl_seq, substeps=5):
 @pytest.mark.parametrize("scene", sorted(MODEL_DIR.glob("scene*.xml")) + [MODEL_DIR / "articulators.xml"], ids=lambda p: p.name)
 def test_every_scene_compiles(scene):
     model = mujoco.MjModel.from_xml_path(str(scene))
-    assert model.nu == 20 and model.nq == model.nv
+    assert model.nu == 26 and model.nq == model.nv == 19
 
 
 def test_names_and_element_types(m):
@@ -172,3 +172,13 @@ def test_muscle_roles(m):
     slp, ilp = displacement("superior_longitudinal_posterior"), displacement("inferior_longitudinal_posterior")
     assert slp["T2"][0] < -1e-3  # dorsum shortens (blade back)
     assert ilp["T2"][1] < -0.5e-3  # dorsum curls down
+    # 0.3.0: each lip's orbicularis portion protrudes its own lip; the regional transversus,
+    # the mylohyoid and the anterior styloglossus move the tongue regions they are named for
+    oos, ooi = displacement("orbicularis_oris_superior"), displacement("orbicularis_oris_inferior")
+    assert oos["UL"][0] > 2e-3 and np.abs(oos["LL"]).max() < 1e-3
+    assert ooi["LL"][0] > 2e-3 and abs(ooi["UL"][0]) < 0.5e-3
+    assert displacement("transversus_anterior")["T1"][0] > 1e-3  # tip protrudes
+    assert displacement("transversus_posterior")["T2"][1] > 2e-3  # dorsum bunches up
+    assert displacement("mylohyoid")["T3"][1] > 1e-3  # tongue body raised
+    sga = displacement("styloglossus_anterior")
+    assert sga["T1"][0] < -5e-3 and sga["T1"][0] < sga["T3"][0] - 1e-3  # blade back more than dorsum

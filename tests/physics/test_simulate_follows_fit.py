@@ -17,7 +17,12 @@ from artic_sim.articulator.model import ArticulatorModel
 from artic_sim.physics.simulate import simulate
 
 FOLLOW_RMSE_MM = 0.1  # per coil, simulated vs fitted coil positions (midsagittal)
-FOLLOW_MAX_MM = 0.3  # any coil, any frame
+FOLLOW_MAX_MM = 0.3  # any coil, any frame after the start-up
+# the first frames: the fit's first frame is quasi-static and the simulation starts at rest,
+# so the first 25 ms carry a start-up transient (measured 0.18 mm with model 0.2.0, 0.42 mm
+# with 0.3.0, whose stronger blade muscles move the tip faster; 0.06-0.27 mm afterwards)
+START_FRAMES = 5
+START_MAX_MM = 0.5
 ACTIVATION_TOL = 1e-6  # MuJoCo's activation state vs the fitted activations
 
 
@@ -40,7 +45,8 @@ def test_simulated_coils_follow_the_fit(fitted):
     rmse = coil_rmse_mm(sim.coil_positions_m, fit_coils)
     err = np.linalg.norm((sim.coil_positions_m - fit_coils)[..., [0, 2]], axis=-1) * 1e3
     assert rmse.max() < FOLLOW_RMSE_MM, rmse
-    assert err.max() < FOLLOW_MAX_MM, err.max()
+    assert err[START_FRAMES:].max() < FOLLOW_MAX_MM, err[START_FRAMES:].max()
+    assert err[:START_FRAMES].max() < START_MAX_MM, err[:START_FRAMES].max()
     # the same fit simulated with its activations as raw controls lags behind (what the
     # compensation removes): the test can tell the two apart
     raw = simulate(model, fit.activations, qpos_init=fit.qpos[0], act_init=fit.activations[0])
