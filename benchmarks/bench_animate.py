@@ -263,7 +263,7 @@ run, kind, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 art = ArticulatorModel.load()
 q = resample_qpos(art.mj_model, np.load(run + "/trajectories.npz")["qpos_physics"], 200.0, 30.0)
 q = np.resize(q, (n, q.shape[1]))
-with VideoFrames(art, None, None, 320, 480, processes=1 if kind == "none" else 2,
+with VideoFrames(art, None, None, 640, 480, processes=1 if kind == "none" else 2,
                  labels=["physics"], helper_kind=None if kind == "none" else kind) as frames:
     frames.warm_up()
     frames.set_rows({"physics": q})
@@ -298,6 +298,23 @@ def _same_trajectories(a: dict, b: dict) -> bool:
     return za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in za.files)
 
 
+def long_video(args_in: list, seconds: float, model, work: Path, repeats: int) -> None:
+    """Cold ``sim-animate`` runs with video on a long input (the input and its speech
+    repeated): 640x480 (target >= 1 x real time) and the default size, fastest of
+    ``repeats``; the rendering stage's own real-time factor too."""
+    long_args, long_s = long_input(args_in, seconds, work)
+    run_once(args_in, RUNS["video 640x480"], model, work)  # caches filled
+    for name, extra in (("video 640x480", RUNS["video 640x480"]),
+                        ("video, default size (960x480)", ["--fps", "30"])):
+        rep = min((run_once(long_args, extra, model, work) for _ in range(repeats)),
+                  key=lambda r: r["wall_clock_s"])
+        render_s = rep["stage_s"].get("rendering", float("nan"))
+        print(f"\n{name}, {long_s:.1f} s of speech: {long_s / rep['wall_clock_s']:.2f} x real "
+              f"time (wall clock {rep['wall_clock_s']:.2f} s, CPU {rep['cpu_s']:.2f} s); "
+              f"rendering stage {render_s:.2f} s = {long_s / render_s:.2f} x")
+        print_stages(rep, long_s)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--network", help="inversion network folder (default: bundled)")
@@ -313,6 +330,9 @@ def main() -> int:
                     help="only compare the kinds of background worker")
     ap.add_argument("--seconds", type=float, default=30.0,
                     help="the long input of the workers' comparison: at least this much speech")
+    ap.add_argument("--video-seconds", type=float, default=0.0, metavar="S",
+                    help="only time cold video runs (640x480 and the default size) on the input "
+                         "and its speech repeated to at least S seconds (the 60-s figure)")
     args = ap.parse_args()
     ex = examples_dir()
     if args.input:
@@ -326,6 +346,9 @@ def main() -> int:
           f"(a fixed single-thread workload; lower is faster)")
     work = Path(tempfile.mkdtemp(prefix="bench_animate_"))
     try:
+        if args.video_seconds > 0:
+            long_video(args_in, args.video_seconds, args.network, work, args.repeats)
+            return 0
         if args.workers or args.workers_only:
             for extra in (RUNS["no video"], RUNS["video 640x480"]):  # caches filled
                 run_once(args_in, extra, args.network, work)

@@ -19,7 +19,8 @@ N_ANGLES, N_RINGS = 48, 7
 FACE_RADII_M = (0.036, 0.032)  # lateral, vertical half-extents of the skin
 FACE_CURVE = 0.45  # how far the face curves back: x drops by this times y^2 / lateral radius
 SKIN_RGBA = (0.86, 0.66, 0.57, 1.0)
-INNER_MARGIN_M = 0.001  # the inner edge sits this far outside the lips' outline
+INNER_MARGIN_M = -0.002  # the inner edge sits this far outside the lips' outline (inside)
+INNER_SETBACK_M = 0.004  # and this far behind the lips: tucked under them, no gap shows
 
 
 def _smooth(x: np.ndarray) -> np.ndarray:
@@ -30,7 +31,8 @@ def _smooth(x: np.ndarray) -> np.ndarray:
 def lip_outline(lips_m: np.ndarray, centre: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """(A, 3) the lips' outer outline seen from the front: per angle (0 = the speaker's
     left, pi / 2 = up), the lip vertex furthest from ``centre`` in the (y, z) plane within
-    the angle's sector, pushed out by :data:`INNER_MARGIN_M`."""
+    the angle's sector, moved out by :data:`INNER_MARGIN_M` and back by
+    :data:`INNER_SETBACK_M`."""
     rel = lips_m[:, [1, 2]] - centre[[1, 2]]
     phi = np.arctan2(rel[:, 1], rel[:, 0])
     rad = np.linalg.norm(rel, axis=1)
@@ -40,7 +42,8 @@ def lip_outline(lips_m: np.ndarray, centre: np.ndarray, angles: np.ndarray) -> n
         sector = np.abs(np.angle(np.exp(1j * (phi - a)))) <= 2 * half
         i = np.flatnonzero(sector)[np.argmax(rad[sector])] if sector.any() else np.argmax(rad)
         r = rad[i] + INNER_MARGIN_M
-        out[k] = [lips_m[i, 0], centre[1] + r * np.cos(a), centre[2] + r * np.sin(a)]
+        out[k] = [lips_m[i, 0] - INNER_SETBACK_M, centre[1] + r * np.cos(a),
+                  centre[2] + r * np.sin(a)]
     return out
 
 

@@ -9,7 +9,8 @@ A frame of ``width`` x ``height`` pixels (the size asked for) is divided as foll
   left to right, the midsagittal cutaway :data:`CUTAWAY_WEIGHT` times as wide as
   each other view;
 * on each cutaway a 1 cm scale bar (measured in its midsagittal plane, where the cut
-  surfaces are) and, with several rows, the row's name.
+  surfaces are) and, with several rows, the row's name;
+* the coil sites and targets only on the cutaway (the face views show the face).
 
 Views of one width share a ``Renderer``: :class:`Panels` holds one per panel size and
 draws a whole frame. Overlays (bar, labels) are drawn once and pasted on every frame.
@@ -160,7 +161,8 @@ class Panels:
                     views = [layout.views[k] for k in range(len(layout.views))
                              if (layout.panels[(0, k)].w, layout.panels[(0, k)].h) == key]
                     self._by_size[key] = (Renderer(meshes, box.w, box.h, views=views,
-                                                   msaa_samples=msaa_samples), [])
+                                                   msaa_samples=msaa_samples,
+                                                   show_coils="midsagittal" in views), [])
                 self._by_size[key][1].append(i)
         except BaseException:
             self.close()
@@ -198,7 +200,8 @@ class Panels:
         frame = np.zeros((lay.height, lay.width, 3), np.uint8)
         for row, q in enumerate(qpos_rows):
             for renderer, idx in self._by_size.values():
-                for i, img in zip(idx, renderer.render_views(q, targets_m)):
+                marked = "midsagittal" in [c.name for c in renderer.cameras]
+                for i, img in zip(idx, renderer.render_views(q, targets_m if marked else None)):
                     box = lay.panels[(row, i)]
                     frame[box.y:box.y + box.h, box.x:box.x + box.w] = \
                         self._overlays[(row, i)].paste(img)

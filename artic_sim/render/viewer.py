@@ -135,6 +135,52 @@ def shows_a_scene(image: np.ndarray, min_colours: int = 500) -> bool:
     return len(np.unique(code)) >= min_colours
 
 
+def viewer_model(articulator):
+    """The MjModel the viewer shows: the articulator's with VocalTractLab's surfaces and
+    the face as MuJoCo skins on the same bodies (``artic_sim.render.anatomy``: the meshes
+    the video draws, the two-sided ones), its own geoms made invisible (their physics
+    unchanged); the articulator's own model where VocalTractLab's anatomy is not to be had."""
+    import mujoco
+
+    from artic_sim.render.meshes import ArticulatorMeshes
+
+    meshes = ArticulatorMeshes(articulator, anatomy="auto")
+    if meshes.anatomy != "vtl":
+        return articulator.mj_model
+    spec = mujoco.MjSpec.from_file(str(articulator.path))
+    for g in spec.geoms:
+        if g.group <= 2:
+            g.rgba = [g.rgba[0], g.rgba[1], g.rgba[2], 0.0]
+    d = meshes.kinematics(meshes.home_qpos)
+    for surf, verts in zip(meshes.skinned, meshes.deformable_vertices_m(d)):
+        if surf.views != "cut":
+            add_skin(spec, articulator.mj_model, surf, verts, d)
+    return spec.compile()
+
+
+def add_skin(spec, mj_model, surf, verts_m: np.ndarray, data) -> None:
+    """``surf`` (a ``SkinnedSurface`` at rest, vertices ``verts_m``) as a skin of ``spec``:
+    its bones bound at their rest poses in ``data``, its weights as MuJoCo's (the same
+    linear-blend skinning)."""
+    import mujoco
+
+    skin = spec.add_skin()
+    skin.name = f"vtl_{surf.name}"
+    skin.vert = np.asarray(verts_m, dtype=np.float64).ravel().tolist()
+    skin.face = np.asarray(surf.faces, dtype=np.int32).ravel().tolist()
+    skin.rgba = list(surf.rgba or (0.8, 0.5, 0.5, 1.0))
+    names, pos, quat, ids, weights = [], [], [], [], []
+    for k, b in enumerate(surf.body_ids):
+        used = np.flatnonzero(surf.weights[:, k] > 0)
+        names.append(mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_BODY, int(b)) or "world")
+        pos += data.xpos[b].tolist()
+        quat += data.xquat[b].tolist()
+        ids.append(used.tolist())
+        weights.append(surf.weights[used, k].tolist())
+    skin.bodyname, skin.bindpos, skin.bindquat = names, pos, quat
+    skin.vertid, skin.vertweight = ids, weights
+
+
 def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[float] = None,
          screenshot: Optional[Path] = None, speed: float = 1.0) -> int:
     """Open the viewer; play ``run`` (None: the model alone, simulated in real time).
@@ -145,7 +191,7 @@ def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[flo
     import mujoco
     import mujoco.viewer
 
-    m = articulator.mj_model
+    m = viewer_model(articulator)
     d = mujoco.MjData(m)
     d.qpos[:] = articulator.home_qpos
     mujoco.mj_forward(m, d)

@@ -143,3 +143,34 @@ def test_loading_screen_is_not_a_scene():
     assert not shows_a_scene(loading)
     shaded = np.random.default_rng(0).integers(0, 256, (100, 200, 3), dtype=np.uint8)
     assert shows_a_scene(shaded)
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("vocaltractlab_cython") is None,
+                    reason="needs vocaltractlab_cython")
+def test_viewer_shows_the_videos_meshes_as_mujoco_skins(articulator, tmp_path, monkeypatch):
+    """artic view's model carries VocalTractLab's surfaces and the face as MuJoCo skins on
+    the same bodies: MuJoCo's own skinning of them (mjv_updateScene) puts every vertex where
+    the video's renderer does (float32 precision), with the jaw open; the model's own geoms
+    are invisible and its joints unchanged."""
+    from artic_sim.render.meshes import ArticulatorMeshes
+    from artic_sim.render.viewer import viewer_model
+
+    monkeypatch.setenv("ARTIC_SIM_VTL_CACHE", str(tmp_path / "cache"))
+    m = viewer_model(articulator)
+    assert m.nskin > 0 and m.nq == articulator.mj_model.nq
+    assert np.all(m.geom_rgba[m.geom_group <= 2, 3] == 0)
+    q = articulator.home_qpos.copy()
+    q[articulator.qpos_index("jaw_open")] += 0.2
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    scn = mujoco.MjvScene(m, 2000)
+    mujoco.mjv_updateScene(m, d, mujoco.MjvOption(), None, mujoco.MjvCamera(),
+                           mujoco.mjtCatBit.mjCAT_ALL, scn)
+    meshes = ArticulatorMeshes(articulator, anatomy="vtl")
+    ours = np.vstack([v for s, v in zip(meshes.skinned,
+                                        meshes.deformable_vertices_m(meshes.kinematics(q)))
+                      if s.views != "cut"])
+    theirs = np.asarray(scn.skinvert).reshape(-1, 3)
+    assert theirs.shape == ours.shape
+    assert np.abs(theirs - ours).max() < 1e-6
