@@ -298,6 +298,46 @@ def _same_trajectories(a: dict, b: dict) -> bool:
     return za.files == zb.files and all(np.array_equal(za[k], zb[k]) for k in za.files)
 
 
+_FRAME_COST = """
+import sys, time, numpy as np
+from artic_sim.articulator.model import ArticulatorModel
+from artic_sim.render import layout
+from artic_sim.render.frames import VideoFrames, resample_qpos
+run, anatomy, w, h, n = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
+art = ArticulatorModel.load()
+q = resample_qpos(art.mj_model, np.load(run + "/trajectories.npz")["qpos_physics"], 200.0, 30.0)
+q = np.resize(q, (n, q.shape[1]))
+init = layout.Panels.__init__
+layout.Panels.__init__ = lambda self, m, lay, msaa_samples=4, anatomy_=None: init(
+    self, m, lay, msaa_samples, anatomy=anatomy)
+with VideoFrames(art, None, None, w, h, labels=["physics"], fps=30.0,
+                 audio_path=sys.argv[6]) as frames:
+    frames.warm_up()
+    frames.set_rows({"physics": q})
+    t0, c0 = time.perf_counter(), time.process_time()
+    for f in frames:
+        pass
+    print(time.process_time() - c0, time.perf_counter() - t0)
+"""
+
+
+def frame_cost(run_dir: Path, audio: str, n_frames: int = 90) -> None:
+    """CPU and wall seconds per video frame of the video's own layout (one renderer
+    process, all its threads, the strip included; no encoding), the model's own shapes
+    against VocalTractLab's anatomy, at 640x480 and the default 960x480: the figure
+    that a busy machine distorts least."""
+    print(f"\nvideo frames, {n_frames} of the example's physics trajectory, one process:")
+    for w, h in ((640, 480), (960, 480)):
+        for anatomy in ("shapes", "vtl"):
+            cpu, wall = (float(v) for v in subprocess.run(
+                [sys.executable, "-c", _FRAME_COST, str(run_dir), anatomy, str(w), str(h),
+                 str(n_frames), audio], capture_output=True, text=True, check=True,
+                env=RUN_ENV).stdout.split()[-2:])
+            print(f"    {w}x{h} {anatomy:<7} {cpu / n_frames * 1e3:6.1f} ms CPU per frame "
+                  f"({n_frames / cpu / 30:.2f} x real time at 30 fps per CPU-second), "
+                  f"{wall / n_frames * 1e3:6.1f} ms wall")
+
+
 def long_video(args_in: list, seconds: float, model, work: Path, repeats: int) -> None:
     """Cold ``sim-animate`` runs with video on a long input (the input and its speech
     repeated): 640x480 (target >= 1 x real time) and the default size, fastest of
@@ -330,6 +370,9 @@ def main() -> int:
                     help="only compare the kinds of background worker")
     ap.add_argument("--seconds", type=float, default=30.0,
                     help="the long input of the workers' comparison: at least this much speech")
+    ap.add_argument("--frame-cost", action="store_true",
+                    help="only: CPU time per video frame (the layout, shapes vs VocalTractLab's "
+                         "anatomy, 640x480 and 960x480)")
     ap.add_argument("--video-seconds", type=float, default=0.0, metavar="S",
                     help="only time cold video runs (640x480 and the default size) on the input "
                          "and its speech repeated to at least S seconds (the 60-s figure)")
@@ -346,6 +389,10 @@ def main() -> int:
           f"(a fixed single-thread workload; lower is faster)")
     work = Path(tempfile.mkdtemp(prefix="bench_animate_"))
     try:
+        if args.frame_cost:
+            run = run_once(args_in, RUNS["no video"], args.network, work)
+            frame_cost(Path(run["out"]), str(ex / "example.wav"))
+            return 0
         if args.video_seconds > 0:
             long_video(args_in, args.video_seconds, args.network, work, args.repeats)
             return 0
