@@ -511,6 +511,12 @@ class ArticulatorMeshes:
         """Where each deforming surface is drawn: "all", "cut" (the cutaway) or "full"."""
         return [s.views for s in self.skinned] + ["all"] * len(self.flexes)
 
+    def deformable_bones(self) -> list[int]:
+        """Per deforming surface, the one body it moves rigidly with (a skinned surface of a
+        single bone), else -1: a renderer poses those as nodes instead of rewriting them."""
+        return [int(s.body_ids[0]) if len(s.body_ids) == 1 else -1 for s in self.skinned] + \
+            [-1] * len(self.flexes)
+
     def deformable_closed(self) -> list[bool]:
         """Whether each deforming surface is closed (else it is drawn double-sided)."""
         return [s.closed for s in self.skinned] + [False] * len(self.flexes)

@@ -166,33 +166,24 @@ class Renderer:
     def set_state(self, qpos: np.ndarray, targets_m: Optional[np.ndarray] = None) -> None:
         """Pose every mesh at ``qpos`` (nq,); optional coil targets (n, 3) m as markers.
 
-        Rigid groups get new node poses; the deforming surfaces and the markers keep their
-        meshes and GL buffers, only their vertices are rewritten (a change in the number of
-        target markers makes a new marker mesh)."""
-        pyrender = self._pyrender
+        Rigid groups and deforming surfaces of one bone get new node poses; the other
+        deforming surfaces and the markers keep their meshes and GL buffers, only their
+        vertices are rewritten (a change in the number of target markers makes a new
+        marker mesh)."""
         d = self.meshes.kinematics(qpos)
         for g in self._groups:
-            tf = np.eye(4)
-            tf[:3, :3] = d.xmat[g.body_id].reshape(3, 3)
-            tf[:3, 3] = d.xpos[g.body_id]
+            tf = _body_pose(d, g.body_id)
             self.scene.set_pose(g.full, tf)
             if g.cut:
                 self.scene.set_pose(g.cut, tf)
         deform, normals = self.meshes.deformable_with_normals(d, qpos)
         if not self._deform_nodes:
-            lean = getattr(self._gl._renderer._forward_pass, "open_nodes", None)
-            for verts, norms, faces, mat, closed in zip(deform, normals, self._deform_faces,
-                                                        self._deform_materials,
-                                                        self.meshes.deformable_closed()):
-                prim = pyrender.Primitive(
-                    positions=verts.astype(np.float32), normals=norms.astype(np.float32),
-                    indices=faces, material=mat)
-                node = patches.in_order(self.scene.add(pyrender.Mesh([prim])))
-                self._deform_nodes.append(node)
-                if lean is not None and not closed:  # open: drawn double-sided
-                    lean.add(node)
-        else:
-            for node, verts, norms in zip(self._deform_nodes, deform, normals):
+            self._add_deform_nodes(deform, normals)
+        for k, (node, verts, norms) in enumerate(zip(self._deform_nodes, deform, normals)):
+            b = self._deform_bones[k]
+            if b >= 0:  # moves rigidly with its body: a new pose, the same vertices
+                self.scene.set_pose(node, _body_pose(d, b))
+            else:
                 patches.update_vertex_buffer(self._gl, node.mesh.primitives[0], verts, norms)
         if self._coil_ids:
             self._set_markers("coils", d.site_xpos[self._coil_ids], self._coil_material)
@@ -203,6 +194,26 @@ class Renderer:
                 pts = None
         self._set_markers("targets", pts, self._target_material)
         self._marker_nodes = [n for n in self._marker_node.values() if n is not None]
+
+    def _add_deform_nodes(self, deform: list, normals: list) -> None:
+        """The deforming surfaces' meshes, first posed: open ones drawn double-sided; those
+        of one bone (``ArticulatorMeshes.deformable_bones``) in their body's frame."""
+        pyrender = self._pyrender
+        lean = getattr(self._gl._renderer._forward_pass, "open_nodes", None)
+        self._deform_bones = self.meshes.deformable_bones()
+        for k, (verts, norms, faces, mat, closed) in enumerate(zip(
+                deform, normals, self._deform_faces, self._deform_materials,
+                self.meshes.deformable_closed())):
+            if self._deform_bones[k] >= 0:
+                verts = self.meshes.skinned[k].vertices_bone_m[0]
+                norms = vertex_normals(verts, faces)
+            prim = pyrender.Primitive(positions=verts.astype(np.float32),
+                                      normals=norms.astype(np.float32), indices=faces,
+                                      material=mat)
+            node = patches.in_order(self.scene.add(pyrender.Mesh([prim])))
+            self._deform_nodes.append(node)
+            if lean is not None and not closed:  # open: drawn double-sided
+                lean.add(node)
 
     def _set_markers(self, key: str, points: Optional[np.ndarray], mat) -> None:
         """Markers ``key`` at ``points`` (n, 3) m (None: none): vertices rewritten in place
@@ -314,6 +325,14 @@ class Renderer:
         self.close()
 
 
+
+
+def _body_pose(data, body: int) -> np.ndarray:
+    """Body ``body``'s world transform (4, 4) in ``data``."""
+    tf = np.eye(4)
+    tf[:3, :3] = data.xmat[body].reshape(3, 3)
+    tf[:3, 3] = data.xpos[body]
+    return tf
 
 
 def render_png(model, qpos: np.ndarray, path, width: int = 480, height: int = 480,

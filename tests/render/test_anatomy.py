@@ -180,3 +180,23 @@ def test_face_is_drawn_in_the_face_view_only(vtl_meshes):
         r.set_state(meshes.home_qpos)
         assert r.part_mask(["face"], 0).mean() == 0.0
         assert r.part_mask(["face"], 1).mean() > 0.2
+
+
+@needs_vtl
+@pytest.mark.gl
+def test_posing_again_draws_what_a_fresh_renderer_draws(vtl_meshes):
+    """Surfaces of one bone are posed as nodes, the others rewritten in place: a renderer
+    that drew the rest posture first draws the open jaw as a fresh one does."""
+    from artic_sim.render.renderer import Renderer
+
+    art, meshes = vtl_meshes
+    assert any(b >= 0 for b in meshes.deformable_bones())
+    assert any(b < 0 for b in meshes.deformable_bones())
+    q = meshes.home_qpos.copy()
+    q[art.qpos_index("jaw_open")] += 0.2
+    with Renderer(meshes, 96, 96, msaa_samples=0) as used:
+        used.render_frame(meshes.home_qpos)
+        again = used.render_frame(q)
+    with Renderer(meshes, 96, 96, msaa_samples=0) as fresh:
+        first = fresh.render_frame(q)
+    assert np.array_equal(again, first)
