@@ -146,7 +146,7 @@ def run(args) -> int:
     from artic_sim.errors import DataError
     from artic_sim.io.atomic import check_output
     from artic_sim.articulator.model import ArticulatorModel
-    from artic_sim.run.pipeline import panel_layout, parse_size, render_stage
+    from artic_sim.run.pipeline import parse_size, render_stage
 
     out = check_output(args.out, args.force)
     views = tuple(v.strip() for v in args.views.split(",") if v.strip())

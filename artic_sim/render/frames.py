@@ -47,20 +47,13 @@ def resample_qpos(mj_model, qpos: np.ndarray, frame_rate_hz: float, fps: float) 
 
 
 def label(image: np.ndarray, text: str) -> np.ndarray:
-    """``image`` (H, W, 3) uint8 with ``text`` written in its top-left corner."""
-    from PIL import Image, ImageDraw
+    """A copy of ``image`` (H, W, 3) uint8 with ``text`` written in its top-left corner
+    (``artic_sim.render.layout.Overlay``)."""
+    from artic_sim.render.layout import Overlay
 
-    im = Image.fromarray(image)
-    draw = ImageDraw.Draw(im)
-    size = max(10, image.shape[0] // 24)
-    try:
-        from PIL import ImageFont
-
-        font = ImageFont.load_default(size=size)
-    except TypeError:  # older Pillow: fixed-size default font
-        font = None
-    draw.text((6, 4), text, fill=(235, 235, 235), font=font)
-    return np.asarray(im)
+    overlay = Overlay(image.shape[1], image.shape[0])
+    overlay.text((6, 4), text)
+    return overlay.paste(np.array(image))
 
 
 def tile(rows: Sequence[Sequence[np.ndarray]]) -> np.ndarray:
