@@ -174,6 +174,8 @@ def main(argv=None) -> int:
             figs[name] = f = run_one(wav, out, extra, args)
             print(_line(name, minutes, f), flush=True)
             results.append({"minutes": minutes, "run": name, **f})
+            if args.json:  # after every run: a long invocation cut short keeps its figures
+                args.json.write_text(json.dumps(results, indent=1) + "\n")
         for kind in ("no video", "video"):
             a, b = figs.get(f"blocks, {kind}"), figs.get(f"whole, {kind}")
             if a and b and "rtf" in a and "rtf" in b:
@@ -185,8 +187,6 @@ def main(argv=None) -> int:
                   f"above --whole-max / --whole-video-max minutes: memory grows about 5 MB per "
                   f"second of speech, and the run time)")
     print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
     return 0
 
 
