@@ -341,3 +341,27 @@ def _contact_free(scales: GeometryScales, path, steps: int = 12):
         else:
             hi = mid
     return best
+
+
+def model_for_calibration(ema_cm: np.ndarray, model, calibration=None, geometry: bool = False):
+    """(the model to fit and simulate, its calibration) for a clip: the fit path's one entry
+    to the speaker-specific geometry.
+
+    - ``calibration`` given: the model it maps onto: ``model`` scaled by its
+      ``geometry_scales`` when it has them (a calibration made with ``geometry``), else
+      ``model`` itself;
+    - else with ``geometry``: :func:`calibrate_geometry` (the speaker's scales fitted to the
+      EMA, the scaled model and the metric calibration onto it);
+    - else ``model`` and :func:`artic_sim.articulator.calibrate.estimate_calibration`.
+    """
+    if calibration is not None:
+        scales = getattr(calibration, "geometry_scales", None)
+        if scales:
+            return scaled_model(GeometryScales(**scales), model.path), calibration
+        return model, calibration
+    if geometry:
+        scaled, cal, _ = calibrate_geometry(ema_cm, model)
+        return scaled, cal
+    from artic_sim.articulator.calibrate import estimate_calibration
+
+    return model, estimate_calibration(ema_cm, model)

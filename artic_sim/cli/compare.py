@@ -11,6 +11,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--calibration", default=None, metavar="C.json",
                         help="EMA-to-model calibration (default: estimated from the clip)")
     parser.add_argument("--articulator", default=None, metavar="SCENE.xml", help="articulator model MJCF (default: bundled)")
+    parser.add_argument("--geometry", action="store_true",
+                        help="also fit the speaker's anatomical scales (vocal tract, tongue, lips) to the EMA and "
+                             "fit the scaled model (artic_sim.articulator.geometry; off by default: docs/physics.md); "
+                             "a --calibration made this way brings its scales along")
     parser.add_argument("--solver", default="gn", choices=["gn", "ipopt"], help="fit solver (see artic fit --help)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing comparison in DIR")
 
@@ -33,7 +37,10 @@ def run(args) -> int:
 
     ema = read_ema_cm(args.ema)
     model = ArticulatorModel.load(args.articulator)
+    from artic_sim.articulator.geometry import model_for_calibration
+
     calibration = Calibration.load(args.calibration) if args.calibration else None
+    model, calibration = model_for_calibration(ema, model, calibration, geometry=args.geometry)
     report, arrays = compare_paths(model, ema, calibration, solver=args.solver)
     report["ema"] = str(args.ema)
     out.mkdir(parents=True, exist_ok=True)

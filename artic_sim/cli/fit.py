@@ -11,6 +11,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--calibration", default=None, metavar="C.json",
                         help="EMA-to-model calibration (default: estimated from the clip)")
     parser.add_argument("--articulator", default=None, metavar="SCENE.xml", help="articulator model MJCF (default: bundled)")
+    parser.add_argument("--geometry", action="store_true",
+                        help="also fit the speaker's anatomical scales (vocal tract, tongue, lips) to the EMA and "
+                             "fit the scaled model (artic_sim.articulator.geometry; off by default: docs/physics.md); "
+                             "a --calibration made this way brings its scales along")
     parser.add_argument("--solver", default="gn", choices=["gn", "ipopt"],
                         help="gn: reduced Gauss-Newton with IPOPT fallback (default, ~10x faster); "
                              "ipopt: IPOPT on the full NLP (slower, can find better local optima)")
@@ -41,7 +45,10 @@ def run(args) -> int:
 
     ema = read_ema_cm(args.ema)
     model = ArticulatorModel.load(args.articulator)
+    from artic_sim.articulator.geometry import model_for_calibration
+
     calibration = Calibration.load(args.calibration) if args.calibration else None
+    model, calibration = model_for_calibration(ema, model, calibration, geometry=args.geometry)
     calibration, _, result = fit_ema(
         model,
         ema,

@@ -107,3 +107,33 @@ def test_bad_scales_are_refused():
         GeometryScales(tongue=0.0)
     with pytest.raises(DataError, match="vocal_tract"):
         GeometryScales(vocal_tract=float("nan"))
+
+
+@pytest.mark.slow
+def test_geometry_option_fits_a_scaled_speaker(model, tmp_path):
+    """The fit path's geometry option (model_for_calibration) on EMA made by a speaker 0.8 x
+    the model's size with 0.9 x tongue and 0.8 x lips: it returns the scaled model and the
+    metric calibration onto it, and the fit on that model puts the coils where the speaker's
+    were, in metres (the similarity calibration onto the unscaled model fits as closely in
+    its own frame, but that frame is not the speaker's size); a saved calibration gives the
+    same model back."""
+    from artic_sim.articulator.geometry import model_for_calibration
+    from artic_sim.fit import fit_ema
+
+    true = GeometryScales(vocal_tract=0.8, tongue=0.9, lips=0.8)
+    coils = simulate(scaled_model(true), _activations(model.n_muscles, seed=7)).coil_positions_m
+    ema = Calibration(**RIGID).model_to_ema_cm(coils)
+    fit_model, cal = model_for_calibration(ema, model, geometry=True)
+    for name in ("vocal_tract", "tongue", "lips"):
+        assert cal.geometry_scales[name] == pytest.approx(getattr(true, name), rel=1e-6)
+    _, targets, fit = fit_ema(fit_model, ema, cal, jit=False)
+    assert np.allclose(targets[..., [0, 2]], coils[..., [0, 2]], atol=1e-9)  # metric: the speaker's own coils
+    fitted = np.asarray(fit_model.coil_positions_at_m(fit.qpos))
+    assert np.abs(fitted - coils)[..., [0, 2]].max() < 0.1e-3 and not fit.unreachable.any()
+    plain_model, plain_cal = model_for_calibration(ema, model)
+    assert plain_model is model and plain_cal.geometry_scales is None
+    plain_targets = plain_cal.ema_to_model_m(ema)
+    assert np.abs(plain_targets - coils)[..., [0, 2]].max() > 1e-3  # the unscaled model's frame
+    cal.save(tmp_path / "c.json")
+    again, _ = model_for_calibration(ema, model, Calibration.load(tmp_path / "c.json"))
+    assert np.allclose(again.rest_coil_positions_m, fit_model.rest_coil_positions_m, atol=1e-12)
