@@ -161,12 +161,12 @@ def main(argv=None) -> int:
     for minutes in args.minutes:
         wav = make_input(minutes, args.work)
         plan = [("blocks, no video", ["--no-video", *block])]
-        if minutes <= args.whole_max:
-            plan.append(("whole, no video", ["--no-video", "--block-seconds", "0"]))
         if minutes in args.video_minutes:
             plan.append(("blocks, video", ["--size", "640x480", *block]))
-            if minutes <= args.whole_video_max:
-                plan.append(("whole, video", ["--size", "640x480", "--block-seconds", "0"]))
+        if minutes <= args.whole_max:
+            plan.append(("whole, no video", ["--no-video", "--block-seconds", "0"]))
+        if minutes in args.video_minutes and minutes <= args.whole_video_max:
+            plan.append(("whole, video", ["--size", "640x480", "--block-seconds", "0"]))
         figs = {}
         for name, extra in plan:
             out = args.work / f"out_{minutes:g}min_{name.replace(', ', '_').replace(' ', '')}"
