@@ -64,9 +64,12 @@ def check_streaming_model(model) -> None:
 
 @dataclass
 class BlockTimes:
-    """Compute seconds of each pushed block, total and per stage."""
+    """Compute seconds of each pushed block, total (wall clock and this thread's CPU time:
+    on a shared machine the wall clock also counts the time other processes held the CPU)
+    and per stage (wall clock)."""
 
     total: list = field(default_factory=list)
+    cpu: list = field(default_factory=list)
     stages: dict = field(default_factory=lambda: {k: [] for k in ("features", "network", "fit", "simulation")})
 
     def summary(self, block_s: float) -> dict:
@@ -79,6 +82,7 @@ class BlockTimes:
         out = {"blocks": len(self.total), **stats(self.total)}
         out["over_block_length"] = int(np.sum(np.asarray(self.total) > block_s))
         out["real_time_factor"] = (float(np.mean(self.total)) / block_s) if self.total else None
+        out["cpu"] = stats(self.cpu)
         out["stages"] = {k: stats(v) for k, v in self.stages.items()}
         return out
 
@@ -118,10 +122,11 @@ class StreamSession:
     def push(self, samples) -> dict:
         """One block of 16 kHz samples -> {name: the new frames' rows} (OUTPUTS; without an
         articulator only "ema_cm"); timed."""
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         feats = self.features.push(samples)
         out = self._frames_of(feats, t0, flush=False)
         self.times.total.append(time.perf_counter() - t0)
+        self.times.cpu.append(time.thread_time() - c0)
         return out
 
     def finish(self, n_frames: Optional[int] = None) -> dict:

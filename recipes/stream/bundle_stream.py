@@ -23,7 +23,7 @@ import numpy as np
 def main(argv=None) -> int:
     from artic_sim.articulator.calibrate import estimate_calibration
     from artic_sim.articulator.model import ArticulatorModel
-    from artic_sim.corpora.corpus import open_corpus
+    from artic_sim.training.data import open_training_corpus
     from artic_sim.inversion.predict import load_model
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     load_model(src)  # a readable model folder
     cfg = json.loads((src / "config.json").read_text())
     names = cfg["corpus"]["utterances_used"]["train"]
-    corpus = open_corpus(a.corpus)
+    corpus = open_training_corpus(a.corpus, allow_partial=True)  # the corpus it was trained on
     ema = np.concatenate([corpus.ema_cm(u) for u in names])
     cal = estimate_calibration(ema, ArticulatorModel.load(), speaker="stream model training speakers")
     out.mkdir(parents=True, exist_ok=True)

@@ -49,7 +49,7 @@ def main(argv=None) -> int:
         names = [names[i] for i in np.linspace(0, len(names) - 1, a.limit).round().astype(int)]
     model, ref_model = load_model(a.model), load_model(a.reference)
     n_block = int(round(16 * a.block_ms))
-    streamed, offline, causal, measured, times, rs = [], [], [], [], [], []
+    streamed, offline, causal, measured, times, cpu, rs = [], [], [], [], [], [], []
     for i, u in enumerate(names):
         wav = corpus.wav_path(u)
         session = StreamSession(model)
@@ -61,6 +61,7 @@ def main(argv=None) -> int:
         t = min(len(s), len(o), len(m))
         streamed.append(s[:t]); offline.append(o[:t]); causal.append(c[:t]); measured.append(m[:t])
         times += session.times.total
+        cpu += session.times.cpu
         rs.append(pearson(s[:t], o[:t]))
         print(f"{i + 1}/{len(names)} {u} ({corpus.speaker(u)}): r {np.nanmean(rs[-1]):.3f}", file=sys.stderr)
     S, O, C, M = (np.concatenate(x).astype(np.float64) for x in (streamed, offline, causal, measured))
@@ -85,7 +86,10 @@ def main(argv=None) -> int:
         "r_vs_measured_mean_pooled": {"stream": float(np.nanmean(pearson(S, M))),
                                       "reference_offline": float(np.nanmean(pearson(O, M)))},
         "compute_per_block_ms": {"blocks": int(t_ms.size), "mean": float(t_ms.mean()),
-                                 "p95": float(np.percentile(t_ms, 95)), "max": float(t_ms.max())},
+                                 "p95": float(np.percentile(t_ms, 95)), "max": float(t_ms.max()),
+                                 "cpu_mean": float(1000.0 * np.mean(cpu)),
+                                 "cpu_p95": float(1000.0 * np.percentile(cpu, 95)),
+                                 "cpu_max": float(1000.0 * np.max(cpu))},
         "command": "python " + " ".join([sys.argv[0]] + list(argv if argv is not None else sys.argv[1:])),
     }
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)

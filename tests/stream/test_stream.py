@@ -188,3 +188,19 @@ def test_existing_output_needs_force(causal_model, tmp_path, capsys):
     argv = ["stream", str(WAV), "--no-physics", "--model", str(causal_model), "--out", str(tmp_path / "out")]
     assert main(argv) != 0 and "--force" in capsys.readouterr().err
     assert main(argv + ["--force"]) == 0 and (tmp_path / "out" / "ema.npy").is_file()
+
+
+def test_bundled_stream_model_is_causal_with_its_calibration():
+    from artic_sim.resources import assets_dir
+
+    root = assets_dir() / "stream_model"
+    model = load_model(root)
+    arch = model.config["architecture"]
+    assert arch["causal"] is True and algorithmic_latency_ms(arch["lookahead_frames"], 20.0)["total"] <= 100.0
+    assert resolve_calibration(None, model).rest_ema_cm is not None
+    assert sum(p.stat().st_size for p in root.iterdir()) < 10e6
+    feats = np.load(examples_dir() / "example_features.npy")
+    session = StreamSession(model)
+    assert session.network.lookahead_frames == arch["lookahead_frames"]
+    ema = model.predict_ema_cm(feats, use_mlpg=False)
+    assert ema.shape == (len(feats), 12) and np.all(np.isfinite(ema))
