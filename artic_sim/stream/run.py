@@ -3,10 +3,12 @@ stdin, or a microphone; the frames gathered and written into one output folder a
 
 Output folder (written whole at the end through ``artic_sim.io.atomic.atomic_dir``, so an
 interrupted or failed run leaves none): ``ema.npy`` (T, 12) float32 cm, frame k at k x 5 ms;
-``activations.npy`` (T, M) fitted muscle activations; ``states.npz`` (``times_s``,
-``qpos`` / ``coil_positions_m`` / ``muscle_activation`` of the simulation, ``qpos_fit``,
-``fit_residual_mm`` of the fit); ``calibration.json``; ``report.json`` (latency, per-block
-compute time, the run's figures). Without physics only ``ema.npy`` and ``report.json``.
+``activations.npy`` (T, M) fitted muscle activations; ``trajectories.npz`` with sim-animate's
+names (``times_s``, ``targets_m``, the simulated state ``qpos_physics``,
+``coil_positions_physics_m``, ``muscle_activation``, the fit's ``qpos_fit`` and
+``fit_residual_mm``), so ``artic view DIR`` plays it; ``calibration.json``; ``report.json``
+(latency, per-block compute time, the run's figures). Without physics only ``ema.npy`` and
+``report.json``.
 A stream interrupted by Ctrl-C (stdin, microphone) is finished and written like one that
 ended.
 """
@@ -161,9 +163,10 @@ def write_outputs(out_dir: PathLike, frames: dict, report: dict, calibration=Non
         if "activations" in frames:
             save_npy(tmp / "activations.npy", frames["activations"])
             n = len(frames["activations"])
-            save_npz(tmp / "states.npz", times_s=np.arange(n) / FRAME_RATE_HZ,
-                     **{k: frames[k] for k in ("qpos", "coil_positions_m", "muscle_activation", "qpos_fit",
-                                               "fit_residual_mm")})
+            save_npz(tmp / "trajectories.npz", times_s=np.arange(n) / FRAME_RATE_HZ, targets_m=frames["targets_m"],
+                     qpos_physics=frames["qpos"], coil_positions_physics_m=frames["coil_positions_m"],
+                     muscle_activation=frames["muscle_activation"], qpos_fit=frames["qpos_fit"],
+                     fit_residual_mm=frames["fit_residual_mm"])
         if calibration is not None:
             calibration.save(tmp / CALIBRATION_NAME)
         write_json(tmp / "report.json", report)

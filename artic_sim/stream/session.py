@@ -37,7 +37,7 @@ from artic_sim.conventions import AUDIO_RATE_HZ, FRAME_RATE_HZ
 from artic_sim.errors import DataError, ModelError
 
 FRAME_MS = 1000.0 / FRAME_RATE_HZ
-OUTPUTS = ("ema_cm", "activations", "qpos_fit", "fit_residual_mm", "qpos", "coil_positions_m",
+OUTPUTS = ("ema_cm", "targets_m", "activations", "qpos_fit", "fit_residual_mm", "qpos", "coil_positions_m",
            "muscle_activation")
 
 
@@ -166,7 +166,7 @@ class StreamSession:
         st = self.times.stages
         t0 = time.perf_counter()
         if len(ema) == 0:
-            block = {"activations": np.zeros((0, self.articulator.mj_model.nu)),
+            block = {"targets_m": np.zeros((0, 6, 3)), "activations": np.zeros((0, self.articulator.mj_model.nu)),
                      "qpos_fit": np.zeros((0, self.articulator.mj_model.nq)), "fit_residual_mm": np.zeros((0, 6))}
             st["fit"].append(0.0)
             st["simulation"].append(0.0)
@@ -180,7 +180,8 @@ class StreamSession:
         sim = self._beside.take()
         st["fit"].append(t1 - t0)
         st["simulation"].append(time.perf_counter() - t1)
-        return {"activations": fit.activations, "qpos_fit": fit.qpos, "fit_residual_mm": fit.residual_mm,
+        return {"targets_m": targets, "activations": fit.activations, "qpos_fit": fit.qpos,
+                "fit_residual_mm": fit.residual_mm,
                 "qpos": sim["qpos"], "coil_positions_m": sim["coil_positions_m"],
                 "muscle_activation": sim["muscle_activation"]}
 

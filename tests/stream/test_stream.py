@@ -110,11 +110,12 @@ def test_physics_equals_offline_fit_and_simulation(causal_model, tmp_path):
     run = tmp_path / "run"
     ema = np.load(run / "ema.npy")
     acts = np.load(run / "activations.npy")
-    states = np.load(run / "states.npz")
+    states = np.load(run / "trajectories.npz")
     rep = json.loads((run / "report.json").read_text())
     art = ArticulatorModel.load()
     assert ema.shape == (70, 12) and acts.shape == (70, art.mj_model.nu)
-    assert states["qpos"].shape == (70, art.mj_model.nq) and states["coil_positions_m"].shape == (70, 6, 3)
+    assert states["qpos_physics"].shape == (70, art.mj_model.nq)
+    assert states["coil_positions_physics_m"].shape == (70, 6, 3) and states["targets_m"].shape == (70, 6, 3)
     assert rep["physics"] and rep["compute_per_block_ms"]["stages"]["fit"]["mean"] > 0
     cal = resolve_calibration(None, load_model(causal_model))
     e = ema.astype(np.float64)
@@ -122,7 +123,10 @@ def test_physics_equals_offline_fit_and_simulation(causal_model, tmp_path):
     np.testing.assert_allclose(acts, fit.activations, atol=1e-9)
     np.testing.assert_allclose(states["qpos_fit"], fit.qpos, atol=1e-9)
     sim = simulate(art, fit.controls, qpos_init=fit.qpos[0], act_init=fit.activations[0])
-    np.testing.assert_allclose(states["qpos"], sim.qpos, atol=1e-9)
+    np.testing.assert_allclose(states["qpos_physics"], sim.qpos, atol=1e-9)
+    from artic_sim.render.viewer import load_run
+
+    assert load_run(run).qpos.shape == (70, art.mj_model.nq)  # artic view plays it
 
 
 def test_stdin_pcm_equals_the_file(causal_model, tmp_path):
