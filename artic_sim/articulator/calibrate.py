@@ -62,8 +62,14 @@ from artic_sim.io.atomic import write_json
 ARTICULATOR_GROUPS = ((0, 1, 2), (3, 4, 5))
 """Coil indices (COILS order) sharing a scale with ``group_scales``: lips and jaw, tongue."""
 
-REST_FRACTION = 0.1
-"""Fraction of frames averaged into the rest posture (the densest cluster of that size)."""
+REST_FRACTION = 0.5
+"""Fraction of frames averaged into the rest posture (the densest cluster of that size).
+Chosen on the validation speakers of the multi-speaker corpus (corpora/multi2, f12 f50 m60,
+36 clips calibrated one by one, physics path, docs/physics.md): 0.1 / 0.2 / 0.3 / 0.5 gave
+mean coil residuals 1.49 / 1.26 / 1.06 / 0.97 mm and 13.3 / 6.6 / 2.9 / 1.8 % of frames
+more than 5 mm off: the densest tenth of one utterance is often a held vowel or consonant
+rather than the speaker's neutral posture (up to 10 mm from the one found over all of the
+speaker's utterances), the densest half is close to it."""
 
 
 def _rotation(theta: float) -> np.ndarray:

@@ -11,7 +11,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("ema", nargs="+", metavar="EMA", help="(T, 12) cm EMA clips of one speaker (.npy or .ema)")
     parser.add_argument("--out", required=True, metavar="C.json", help="calibration JSON")
     parser.add_argument("--articulator", default=None, metavar="SCENE.xml", help="articulator model MJCF (default: bundled)")
-    parser.add_argument("--rest-fraction", type=float, default=0.1,
+    from artic_sim.articulator.calibrate import REST_FRACTION
+
+    parser.add_argument("--rest-fraction", type=float, default=REST_FRACTION,
                         help="fraction of frames in the densest cluster averaged into the rest posture")
     parser.add_argument("--speaker", default="", help="speaker name stored in the JSON")
     parser.add_argument("--per-coil-offsets", action=argparse.BooleanOptionalAction, default=True,

@@ -20,11 +20,12 @@ def model():
 
 @pytest.fixture(scope="module")
 def moved_coils_m(model):
-    """An 'utterance' of the model: 0.3 s at rest, 0.4 s of random smooth activation, 0.3 s at rest."""
+    """An 'utterance' of the model: 1 s at rest, 0.4 s of random smooth activation, 0.3 s at rest
+    (the rest is the densest half of the frames, as the rest estimate's default fraction assumes)."""
     rng = np.random.default_rng(42)
     knots = rng.uniform(0, 0.6, size=(9, model.n_muscles))
     motion = np.stack([np.interp(np.linspace(0, 8, 80), np.arange(9), knots[:, i]) for i in range(model.n_muscles)], 1)
-    acts = np.concatenate([np.zeros((60, model.n_muscles)), motion, np.zeros((60, model.n_muscles))])
+    acts = np.concatenate([np.zeros((200, model.n_muscles)), motion, np.zeros((60, model.n_muscles))])
     return simulate(model, acts).coil_positions_m  # starts at rest; the end is still settling
 
 

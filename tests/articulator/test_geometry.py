@@ -25,11 +25,12 @@ def model():
 
 
 def _activations(n_muscles, seed=42):
-    """0.3 s at rest, 0.4 s of smooth random activation, 0.3 s at rest (200 Hz frames)."""
+    """1 s at rest, 0.4 s of smooth random activation, 0.3 s at rest (200 Hz frames; the rest
+    is the densest half of the frames, as the rest estimate's default fraction assumes)."""
     rng = np.random.default_rng(seed)
     knots = rng.uniform(0, 0.6, size=(9, n_muscles))
     motion = np.stack([np.interp(np.linspace(0, 8, 80), np.arange(9), knots[:, i]) for i in range(n_muscles)], 1)
-    return np.concatenate([np.zeros((60, n_muscles)), motion, np.zeros((60, n_muscles))])
+    return np.concatenate([np.zeros((200, n_muscles)), motion, np.zeros((60, n_muscles))])
 
 
 def test_uniform_scale_is_dynamically_similar(model):
