@@ -20,21 +20,15 @@ positive turning +x towards +z), is estimated from the data:
    and only movements go through the similarity: EMA coils are glued at slightly
    different places in every session and on every speaker, which one similarity cannot
    absorb.  They come from the same rest frame as the similarity (nothing else of the
-   data).  Measured with the gn fit on the bundled clip plus six fresh VocalTractLab
-   utterances (``artic corpus vtl --utterances 6 --seed 77``; 3005 frames): frames with a
-   coil over 5 mm off fall from 2283 to 1257 and the mean residual per coil (UL LL LI T1
-   T2 T3) from 2.8 3.0 4.2 3.4 4.7 4.6 mm to 1.2 1.4 1.6 2.5 3.2 3.4 mm.
+   data); they remove most of the unreachable frames a pure similarity leaves
+   (docs/physics.md).
    ``per_coil_offsets=False`` gives the pure similarity.
 4. By default (``group_scales=True``, with the offsets), each articulator group (lips and
    jaw: UL LL LI; tongue: T1 T2 T3) gets its own scale, the least-squares scale of the
    group's rest coils about their centroid onto the model's (same rotation): a speaker's
    lips and tongue are not in the model's proportions (VocalTractLab's tongue coils sit
    ~3 cm apart).  Each coil then maps as ``rest_model + scale_group R (x - rest_ema)``.
-   Measured as above: unreachable frames 1257 -> 841 of 3005, mean residual per coil
-   0.7 0.9 1.2 1.9 2.6 2.8 mm; the group scales are stable across utterances (lips
-   0.47-0.56, tongue 0.61-0.69 mm per EMA mm, global 0.68-0.77).  Held out (calibrated on
-   30 utterances of corpora/vtl500, applied to those seven clips): similarity 2393,
-   offsets 1453, offsets + group scales 850 unreachable frames of 3005.
+   The group scales are stable across utterances of one speaker (docs/physics.md).
 5. Diagnostics: each coil's range in the data (5th-95th percentile spread, mapped to
    model metres) is stored beside the model's, so a user can see whether a speaker's
    movements fit the model's workspace; they do not change the transform.
@@ -64,12 +58,9 @@ ARTICULATOR_GROUPS = ((0, 1, 2), (3, 4, 5))
 
 REST_FRACTION = 0.5
 """Fraction of frames averaged into the rest posture (the densest cluster of that size).
-Chosen on the validation speakers of the multi-speaker corpus (corpora/multi2, f12 f50 m60,
-36 clips calibrated one by one, physics path, docs/physics.md): 0.1 / 0.2 / 0.3 / 0.5 gave
-mean coil residuals 1.49 / 1.26 / 1.06 / 0.97 mm and 13.3 / 6.6 / 2.9 / 1.8 % of frames
-more than 5 mm off: the densest tenth of one utterance is often a held vowel or consonant
-rather than the speaker's neutral posture (up to 10 mm from the one found over all of the
-speaker's utterances), the densest half is close to it."""
+Chosen on the validation speakers of the multi-speaker corpus (the sweep is in
+docs/physics.md): the densest tenth of one utterance is often a held vowel or consonant
+rather than the speaker's neutral posture, the densest half is close to it."""
 
 
 def _rotation(theta: float) -> np.ndarray:
