@@ -351,8 +351,9 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
               + ("yes" if m["rmse_over_std"] <= 0.30 and m["mean_pearson"] >= 0.85 else "NO")
               + f" ({m['rmse_over_std']:.3f}, {m['mean_pearson']:.3f}).", "",
               "`alternatives/dnn` is the paper's DBN-DNN reproduction and `baselines/` the ANN, the linear regression "
-              "and the previous default (BiGRU on LSFs), all trained on the single-speaker JD3 corpus "
-              "(their own config.json says how).", "",
+              "and the BiGRU on LSFs (`bigru_jd3`), all trained on the single-speaker JD3 corpus; any other "
+              "`alternatives/` folder is an earlier multi-speaker default (each folder's config.json says how it was "
+              "trained).", "",
               "`test_report.json`: the full report (`artic evaluate` format); `fig6_test.png`: T1, T2, UL over the first "
               "400 test frames.", ""]
     return "\n".join(x for x in lines if x is not None)
@@ -360,11 +361,12 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
 
 def bundle_default(chosen: Path, keep_from: Path, corpus_dir: Path, out: Path, commands: str,
                    extra_reports: dict | None = None, comparison: str = "", weights_dtype: str = "float16",
-                   alternatives: dict | None = None, partial: bool = False) -> dict:
+                   alternatives: dict | None = None, partial: bool = False,
+                   previous_as: str | None = None) -> dict:
     """The multi-speaker default: ``chosen`` becomes OUT's model; from the bundle ``keep_from``
-    (the previous default folder) its DNN stays as ``alternatives/dnn``, its ANN and linear
-    baselines stay, and its default moves to ``baselines/<kind>_jd3``; ``alternatives``
-    (kind -> folder) adds more. Everything is evaluated on the chosen model's test speakers;
+    (the previous default folder) every model of its ``alternatives/`` and ``baselines/``
+    stays, and its default moves to ``alternatives/<previous_as>`` (given) or
+    ``baselines/<kind>_jd3`` (a JD3-only default); ``alternatives`` (kind -> folder) adds more. Everything is evaluated on the chosen model's test speakers;
     ``extra_reports`` (title -> artic evaluate report) are quoted in the card."""
     from artic_sim.inversion.predict import load_model, write_json_atomic
     from artic_sim.training.data import open_training_corpus
@@ -372,13 +374,14 @@ def bundle_default(chosen: Path, keep_from: Path, corpus_dir: Path, out: Path, c
 
     keep_from = Path(keep_from)
     prev = load_model(keep_from)
-    where = {"default": (Path(chosen), ""),
-             "dnn": (keep_from / "alternatives" / "dnn", "alternatives/dnn"),
-             "ann": (keep_from / "baselines" / "ann", "baselines/ann"),
-             "linear": (keep_from / "baselines" / "linear", "baselines/linear"),
-             f"{prev.kind}_jd3": (keep_from, f"baselines/{prev.kind}_jd3")}
+    where = {"default": (Path(chosen), "")}
+    for sub in ("alternatives", "baselines"):  # every model the previous bundle carried stays
+        for d in sorted((keep_from / sub).glob("*/config.json")):
+            where[d.parent.name] = (d.parent, f"{sub}/{d.parent.name}")
+    name = previous_as or f"{prev.kind}_jd3"
+    where[name] = (keep_from, f"{'alternatives' if previous_as else 'baselines'}/{name}")
     if prev.kind == "dnn":
-        where.pop("dnn")
+        where.pop("dnn", None)
     for kind, p in (alternatives or {}).items():
         where[kind] = (Path(p), f"alternatives/{kind}")
     out = Path(out)
@@ -434,6 +437,8 @@ def main_default(argv=None) -> int:
     ap.add_argument("--comparison", default=None, help="a markdown table file (validation comparison)")
     ap.add_argument("--extra", action="append", default=[], metavar="TITLE=REPORT.json")
     ap.add_argument("--alternative", action="append", default=[], metavar="KIND=DIR")
+    ap.add_argument("--previous-as", default=None, metavar="NAME",
+                    help="keep the previous default as alternatives/NAME (default: baselines/<kind>_jd3)")
     ap.add_argument("--weights-dtype", default="float16", choices=WEIGHTS_DTYPES)
     ap.add_argument("--partial", action="store_true", help="a corpus without corpus.json (its complete utterances)")
     a = ap.parse_args(argv)
@@ -442,7 +447,8 @@ def main_default(argv=None) -> int:
     try:
         rep = bundle_default(Path(a.chosen), Path(a.keep_from), Path(a.corpus), Path(a.out),
                              Path(a.commands).read_text() if a.commands else "", extra,
-                             Path(a.comparison).read_text() if a.comparison else "", a.weights_dtype, alts, a.partial)
+                             Path(a.comparison).read_text() if a.comparison else "", a.weights_dtype, alts, a.partial,
+                             a.previous_as)
     except ArticError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

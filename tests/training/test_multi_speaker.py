@@ -204,12 +204,15 @@ def test_bundle_default_keeps_the_dnn_and_baselines(corpus, trained, tmp_path):
     prev = tmp_path / "prev"
     shutil.copytree(default_model_dir(), prev)
     rep = bundle_default(root / "net", prev, corpus, tmp_path / "default", "artic train --config X ...",
-                         comparison="| a | b |\n|---|---|\n| 1 | 2 |\n")
+                         comparison="| a | b |\n|---|---|\n| 1 | 2 |\n", previous_as="previous")
     out = tmp_path / "default"
     assert load_model(out).kind == "conv_bigru" and load_model(out).feature_spec.kind == "logmel"
     assert load_model(out / "alternatives" / "dnn").kind == "dnn"
-    assert {p.name for p in (out / "baselines").iterdir()} == {"ann", "linear", f"{load_model(prev).kind}_jd3"}
-    assert set(rep["models"]) == {"default", "dnn", "ann", "linear", f"{load_model(prev).kind}_jd3"}
+    kept = {p.name for p in (prev / "baselines").iterdir()}  # every earlier baseline stays
+    assert {p.name for p in (out / "baselines").iterdir()} == kept
+    assert {p.name for p in (out / "alternatives").iterdir()} == {p.name for p in (prev / "alternatives").iterdir()} | {"previous"}
+    assert load_model(out / "alternatives" / "previous").kind == load_model(prev).kind
+    assert set(rep["models"]) == {"default", "previous"} | kept | {p.name for p in (prev / "alternatives").iterdir()}
     assert list(rep["models"]["default"]["per_speaker"]) == ["t1"]
     card = (out / "MODEL_CARD.md").read_text()
     for text in ("24 log-mel bands", "Training speakers: s1, s2, s3", "Augmentation",
