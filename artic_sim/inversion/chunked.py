@@ -32,14 +32,19 @@ MLPG_CONTEXT_FRAMES = 200
 def receptive_field_frames(arch: dict) -> int:
     """Frames on each side of an output frame that a TCN or conv front end reads: the conv
     layers' half-kernels at their input rates, the dilated blocks' at the reduced rate, and
-    the ``stride - 1`` output frames each reduced-rate step gives."""
+    the ``stride - 1`` output frames each reduced-rate step gives. A causal TCN (``causal``,
+    output delayed by ``lookahead_frames`` L) reads a whole kernel span back and only L
+    frames ahead: the larger of the two, so one symmetric margin covers both."""
     k, strides = int(arch["conv_kernel"]), [int(s) for s in arch["conv_strides"]]
+    span = (lambda kk: kk - 1) if arch.get("causal") else (lambda kk: kk // 2)
     radius, rate = 0, 1
     for s in strides:
-        radius += (k // 2) * rate
+        radius += span(k) * rate
         rate *= s
     kb = int(arch.get("tcn_kernel", 1))
-    radius += sum((kb // 2) * int(d) * rate for d in arch.get("tcn_dilations", ()))
+    radius += sum(span(kb) * int(d) * rate for d in arch.get("tcn_dilations", ()))
+    if arch.get("causal"):
+        radius = max(radius, int(arch.get("lookahead_frames", 0)))
     return radius + rate - 1
 
 

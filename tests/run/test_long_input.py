@@ -13,7 +13,7 @@ import pytest
 from artic_sim.conventions import FRAME_RATE_HZ
 from artic_sim.errors import DataError, OutputError
 from artic_sim.io.incremental import NpyAppender, npz_from_files, read_rows
-from artic_sim.resources import examples_dir
+from artic_sim.resources import default_model_dir, examples_dir
 
 INVERSION_TOL_CM = 1e-5
 
@@ -76,16 +76,19 @@ def test_block_features_equal_the_whole_recording(tmp_path, monkeypatch, rate):
     np.testing.assert_array_equal(np.concatenate(blocks), whole)
 
 
-@pytest.mark.parametrize("kind", [None, "dnn", "bigru_jd3"])
+STREAM_MODEL = default_model_dir().parent / "stream_model"
+
+
+@pytest.mark.parametrize("kind", [None, "dnn", "bigru_jd3", "stream"])
 def test_inversion_blocks_equal_the_whole_input(long_features, kind):
-    """TCN (receptive field 455 frames), DNN (a 22-frame window) and BiGRU (2 s of
-    margin), all with MLPG: blocks of 150 frames give the whole input's EMA."""
+    """TCN (receptive field 455 frames), DNN (a 22-frame window), BiGRU (2 s of margin) and
+    the causal stream TCN, all with MLPG: blocks of 150 frames give the whole input's EMA."""
     from artic_sim.inversion.chunked import context_frames, predict_ema_blocks
     from artic_sim.inversion.predict import bundled_model_dir, load_model
     from artic_sim.resources import default_model_dir
 
     root = default_model_dir() / "baselines" / kind if kind == "bigru_jd3" else (
-        bundled_model_dir(kind))
+        STREAM_MODEL if kind == "stream" else bundled_model_dir(kind))
     model = load_model(root)
     feats = long_features if kind != "bigru_jd3" else long_features[:700]
     whole = model.predict_ema_cm(feats)
@@ -97,12 +100,14 @@ def test_inversion_blocks_equal_the_whole_input(long_features, kind):
     np.testing.assert_allclose(got, whole, rtol=0, atol=INVERSION_TOL_CM)
 
 
-def test_tcn_receptive_field_is_what_the_network_reads():
-    """A change to one input frame moves the TCN's outputs within the receptive field only."""
+@pytest.mark.parametrize("causal", [False, True])
+def test_tcn_receptive_field_is_what_the_network_reads(causal):
+    """A change to one input frame moves the TCN's outputs within the receptive field only
+    (the shipped TCN, and the causal stream TCN: a kernel span back, its lookahead ahead)."""
     from artic_sim.inversion.chunked import receptive_field_frames
     from artic_sim.inversion.predict import load_model
 
-    model = load_model()
+    model = load_model(STREAM_MODEL if causal else None)
     rf = receptive_field_frames(model.config["architecture"])
     x = model.network_inputs(np.load(examples_dir() / "example_features.npy")[:400])
     x = np.concatenate([x, x, x])
@@ -110,7 +115,9 @@ def test_tcn_receptive_field_is_what_the_network_reads():
     x[600] += 1.0
     moved = np.flatnonzero(np.abs(model.predict_normalised(x) - y0).max(axis=1) > 0)
     assert moved.min() >= 600 - rf and moved.max() <= 600 + rf
-    assert moved.max() - moved.min() > rf  # and the field is not much wider than it reaches
+    assert moved.max() - moved.min() > (rf // 2 if causal else rf)  # and not much wider than it reaches
+    if causal:  # output t reads input up to t + lookahead only
+        assert moved.min() >= 600 - model.config["architecture"]["lookahead_frames"]
 
 
 def test_block_fit_equals_the_whole_fit(articulator):
