@@ -28,6 +28,21 @@ def _folder_of(path: Path) -> Path:
     return folder
 
 
+class CloseOrAbort:
+    """Context-manager half of a writer with ``close()`` (finish: the output is complete) and
+    ``abort()`` (discard what was written): ``with`` closes when the block succeeds and aborts
+    when it raises, so a failure never leaves a half-written file."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
 @contextmanager
 def atomic_file(path: PathLike, suffix: str = ".tmp", prefix_mark: str = ".") -> Iterator[Path]:
     """Yield a temporary path in the destination's folder; on success it becomes ``path``.

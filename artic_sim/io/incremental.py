@@ -21,11 +21,12 @@ from typing import Mapping
 import numpy as np
 
 from artic_sim.errors import DataError, OutputError, PathLike
+from artic_sim.io.atomic import CloseOrAbort
 
 COPY_BLOCK_BYTES = 1 << 22
 
 
-class NpyAppender:
+class NpyAppender(CloseOrAbort):
     """``.npy`` of shape (n_rows, *row_shape) and ``dtype``, written a block at a time.
 
     ``append(block)`` (k, *row_shape) writes the next k rows (cast to ``dtype``);
@@ -65,15 +66,6 @@ class NpyAppender:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def _header(fh):

@@ -15,7 +15,7 @@ import numpy as np
 
 from artic_sim.conventions import FRAME_RATE_HZ, VIDEO_FPS
 from artic_sim.errors import DataError, RenderError
-from artic_sim.io.atomic import atomic_file
+from artic_sim.io.atomic import CloseOrAbort, atomic_file
 
 
 def n_video_frames(n_frames: int, frame_rate_hz: float = FRAME_RATE_HZ,
@@ -84,7 +84,7 @@ def write_png_frames(folder, frames: Iterable[np.ndarray], prefix: str = "frame"
     return n
 
 
-class VideoWriter:
+class VideoWriter(CloseOrAbort):
     """An H.264 MP4 writer (yuv420p) with optional audio muxed in (AAC).
 
     Use as a context manager; frames go to a temporary file that replaces ``path`` only when
@@ -171,15 +171,6 @@ class VideoWriter:
             except Exception:
                 pass
         self._tmp.unlink(missing_ok=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def write_video(path, frames: Iterable[np.ndarray], fps: float = VIDEO_FPS,
