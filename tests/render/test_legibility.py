@@ -15,7 +15,6 @@ Regenerate it after an intended change of the model or the look with
 """
 
 import importlib.util
-import os
 from pathlib import Path
 
 import numpy as np
@@ -103,21 +102,15 @@ def test_measures_read_masks_as_stated():
     assert dorsum_px(tongue, (0, 4)) == (10, 2.0)  # flat: the band's middle
 
 
-def test_postures_match_the_reference_image(drawn):
-    from PIL import Image
-
+def test_postures_match_the_reference_image(drawn, reference_image, image_difference):
     anatomy, _, frames = drawn
     if anatomy != "shapes":
         pytest.skip("the reference is of the model's own shapes")
     image = np.concatenate([frames[n][::2, ::2] for n in ("a", "i", "u", "m")], axis=0)
-    if os.environ.get("ARTIC_REGEN_REFERENCE") == "1":
-        Image.fromarray(image).save(REFERENCE)
-    ref = np.asarray(Image.open(REFERENCE).convert("RGB"))
-    assert ref.shape == image.shape
-    diff = np.abs(ref.astype(int) - image.astype(int))
-    assert diff.mean() < REF_MEAN_ABS_TOL
-    assert (diff.max(axis=2) > 48).mean() < REF_OUTLIER_FRACTION_TOL
+    ref = reference_image(REFERENCE, image)
+    mean, outliers = image_difference(ref, image)
+    assert mean < REF_MEAN_ABS_TOL
+    assert outliers < REF_OUTLIER_FRACTION_TOL
     swapped = np.concatenate([frames[n][::2, ::2] for n in ("i", "a", "m", "u")], axis=0)
-    sdiff = np.abs(ref.astype(int) - swapped.astype(int))  # the tolerance would catch that
-    assert sdiff.mean() >= REF_MEAN_ABS_TOL or (sdiff.max(axis=2) > 48).mean() >= \
-        REF_OUTLIER_FRACTION_TOL
+    mean, outliers = image_difference(ref, swapped)  # the tolerance would catch that
+    assert mean >= REF_MEAN_ABS_TOL or outliers >= REF_OUTLIER_FRACTION_TOL

@@ -5,7 +5,6 @@ The reference ``tests/data/render_home_ref.png`` is the home posture of the smal
 change of the look with ``ARTIC_REGEN_REFERENCE=1 python3 -m pytest tests/render/test_render.py``.
 """
 
-import os
 from pathlib import Path
 
 import mujoco
@@ -84,21 +83,15 @@ def test_lower_teeth_move_down_when_the_jaw_opens(renderer):
     assert (np.abs(a - b).max(axis=2) > 30).mean() > 0.01
 
 
-def test_home_frame_matches_the_reference_image(model):
-    from PIL import Image
-
+def test_home_frame_matches_the_reference_image(model, reference_image, image_difference):
     with Renderer(model, *REF_SIZE) as r:
         frame = r.render_frame(r.meshes.home_qpos)
-    if os.environ.get("ARTIC_REGEN_REFERENCE") == "1":
-        Image.fromarray(frame).save(REFERENCE)
-    ref = np.asarray(Image.open(REFERENCE).convert("RGB"))
-    assert ref.shape == frame.shape
-    diff = np.abs(ref.astype(int) - frame.astype(int))
-    assert diff.mean() < REF_MEAN_ABS_TOL
-    assert (diff.max(axis=2) > 48).mean() < REF_OUTLIER_FRACTION_TOL
+    mean, outliers = image_difference(reference_image(REFERENCE, frame), frame)
+    assert mean < REF_MEAN_ABS_TOL
+    assert outliers < REF_OUTLIER_FRACTION_TOL
 
 
-def test_reference_comparison_would_catch_a_change(model):
+def test_reference_comparison_would_catch_a_change(model, image_difference):
     """The tolerance is tight enough: an opened jaw does not pass as the home reference."""
     from PIL import Image
 
@@ -107,9 +100,8 @@ def test_reference_comparison_would_catch_a_change(model):
         q = r.meshes.home_qpos.copy()
         q[1] = 0.3  # jaw_rotation
         frame = r.render_frame(q).astype(int)
-    diff = np.abs(ref - frame)
-    assert diff.mean() >= REF_MEAN_ABS_TOL or (diff.max(axis=2) > 48).mean() >= \
-        REF_OUTLIER_FRACTION_TOL
+    mean, outliers = image_difference(ref, frame)
+    assert mean >= REF_MEAN_ABS_TOL or outliers >= REF_OUTLIER_FRACTION_TOL
 
 
 def test_coil_targets_are_drawn(renderer):
