@@ -21,6 +21,8 @@ import numpy as np
 
 from artic_sim.corpora.vtl_prosody import F0Gesture
 from artic_sim.corpora.vtl_script import LONG_VOWELS, ONSET_CONSONANTS, PLOSIVES, Segment
+from artic_sim.corpora.vtl_script import _uniform as _u
+from artic_sim.corpora.vtl_sentences import _pick
 
 OUTER_VOWELS: tuple[str, ...] = ("a:", "i:", "u:", "e:", "o:", "a", "I", "U", "E", "O")
 CLUSTERS: tuple[tuple[str, str], ...] = (("p", "l"), ("k", "R"), ("S", "t"), ("t", "R"), ("g", "l"))
@@ -30,14 +32,6 @@ PLOSIVE_HOLD_S = (0.08, 0.14)
 CONSONANT_HOLD_S = (0.07, 0.13)
 ITEM_PAUSE_S = (0.08, 0.22)
 EDGE_PAUSE_S = (0.10, 0.15)
-
-
-def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
-    return round(float(rng.uniform(*lo_hi)), 4)
-
-
-def _pick(rng: np.random.Generator, pool):
-    return pool[int(rng.integers(len(pool)))]
 
 
 def vcv_item(rng: np.random.Generator) -> list[Segment]:
