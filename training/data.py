@@ -172,13 +172,15 @@ def _cache_key(spec, augment_cfg, seed) -> str:
 
 
 def load_utterances(corpus, names: list[str], spec=None, augment_cfg: Optional[dict] = None, seed: int = 0,
-                    cache_dir=None, log=None) -> list[Utterance]:
+                    cache_dir=None, log=None, keep_clean: bool = True) -> list[Utterance]:
     """Aligned utterances with features of ``spec``'s kind (None or plain LSFs without
     augmentation: the corpus's own feature files). ``augment_cfg`` ({"copies": n, ...
     transform blocks of artic_sim.training.augment}) adds n augmented copies per utterance,
     copy c of utterance i drawn from numpy's generator seeded (seed, i, c); babble noise is
     made from up to 32 of these utterances (a seeded choice). ``cache_dir``: raw features are
-    kept there as .npy per (spec, augmentation, seed) and read back on the next run."""
+    kept there as .npy per (spec, augmentation, seed) and read back on the next run.
+    ``keep_clean=False`` (scoring on degraded audio only): the clean features are neither
+    computed nor returned; each utterance's features are its first augmented copy."""
     from artic_sim.corpora.corpus import aligned_utterance
     from artic_sim.speech.spectral import LSF_SPEC, compute_features
 
@@ -201,15 +203,18 @@ def load_utterances(corpus, names: list[str], spec=None, augment_cfg: Optional[d
         augment.merge(transforms)  # an unknown block fails before any work
         order = np.random.default_rng([int(seed), 99]).permutation(len(names))[:32]
         pool = [_utterance_audio_16k(corpus, names[i]) for i in order]
+    if not keep_clean and not copies:
+        raise ValueError("keep_clean=False needs augmented copies")
+    first = 0 if keep_clean else 1
     out = []
     for i, n in enumerate(names):
         ema = np.asarray(corpus.ema_cm(n), dtype=np.float32)
-        want = [cache / f"{n}.{c}.npy" for c in range(copies + 1)] if cache is not None else []
+        want = [cache / f"{n}.{c}.npy" for c in range(first, copies + 1)] if cache is not None else []
         if want and all(w.is_file() for w in want):
             feats = [np.load(w) for w in want]
         else:
             x = _utterance_audio_16k(corpus, n)
-            feats = [compute_features(x, AUDIO_RATE_HZ, spec, source=n)]
+            feats = [compute_features(x, AUDIO_RATE_HZ, spec, source=n)] if keep_clean else []
             for c in range(copies):
                 y, rec = augment.augment(x, np.random.default_rng([int(seed), i, c]), transforms, pool)
                 feats.append(compute_features(y, AUDIO_RATE_HZ, spec, vtlp_alpha=rec["vtlp_alpha"], source=n))

@@ -47,8 +47,8 @@ class UtteranceSet:
         if spec not in self._by_spec:
             if self.degrade:
                 cfg = {**self.degrade, "copies": 1}
-                utts = load_utterances(self.corpus, self.names, spec, cfg, self.degrade_seed, self.cache_dir)
-                utts = [Utterance(u.name, u.variants[0], u.ema_cm, speaker=u.speaker) for u in utts]
+                utts = load_utterances(self.corpus, self.names, spec, cfg, self.degrade_seed, self.cache_dir,
+                                       keep_clean=False)
             else:
                 utts = load_utterances(self.corpus, self.names, spec, cache_dir=self.cache_dir)
             self._by_spec[spec] = utts

@@ -190,6 +190,13 @@ def test_degraded_evaluation_is_deterministic_and_scores_other_audio(corpus, tra
     for x, y in zip(u_clean, u_room):
         np.testing.assert_array_equal(x.ema_cm, y.ema_cm)
         assert x.features.shape == y.features.shape and not np.allclose(x.features, y.features)
+    # the degraded-only path gives exactly the copy the clean-and-augmented path makes
+    from artic_sim.training.data import load_utterances
+
+    both = load_utterances(c, names, spec, {**room, "copies": 1}, seed=1)
+    for x, y in zip(both, u_room):
+        np.testing.assert_array_equal(x.variants[0], y.features)
+        assert y.variants == []
 
 
 @pytest.mark.slow
