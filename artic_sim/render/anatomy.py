@@ -112,15 +112,16 @@ class _Bodies:
         return np.mean([self.d.xpos[b] for b in ids] or [self.d.xpos[self.skull]], axis=0)
 
     def points(self, b: int) -> np.ndarray:
-        """Vertices (n, 3) m of body ``b``'s geoms at the rest posture (its origin if none)."""
+        """Vertices (n, 3) m of body ``b``'s geoms at the rest posture (its origin if none:
+        bodies may share an origin, which would tie their weights)."""
         if b not in self._points:
             m, d = self.m, self.d
-            pts = [d.xpos[b][None]]
+            pts = []
             for g in np.flatnonzero(m.geom_bodyid == b):
                 mesh = primitive_mesh(m, int(g))
                 if mesh is not None:
                     pts.append(mesh[0] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g])
-            self._points[b] = np.vstack(pts)
+            self._points[b] = np.vstack(pts) if pts else d.xpos[b][None].copy()
         return self._points[b]
 
 
@@ -133,9 +134,12 @@ def skin_weights(verts_m: np.ndarray, bodies: _Bodies, candidates) -> tuple[list
     dist = np.stack([np.sqrt(((verts_m[:, None] - bodies.points(b)[None]) ** 2).sum(-1)).min(1)
                      for b in cands], axis=1)
     w = 1.0 / np.maximum(dist, 1e-5) ** IDW_POWER
-    if w.shape[1] > MAX_BONES:
-        cut = np.sort(w, axis=1)[:, -MAX_BONES][:, None]
-        w = np.where(w >= cut, w, 0.0)
+    if w.shape[1] > MAX_BONES:  # the largest, a tie to the first candidate: never more
+        # than MAX_BONES (glTF's skins, artic_sim.render.gltf, take four)
+        top = np.argsort(-w, axis=1, kind="stable")[:, :MAX_BONES]
+        keep = np.zeros(w.shape, dtype=bool)
+        np.put_along_axis(keep, top, True, axis=1)
+        w = np.where(keep, w, 0.0)
     return cands, w / w.sum(axis=1, keepdims=True)
 
 

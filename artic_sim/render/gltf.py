@@ -1,14 +1,23 @@
-"""glTF 2.0 export of a simulated articulator: its meshes and their motion, one binary .glb.
+"""glTF 2.0 export of a simulated articulator: the video's meshes and their motion, one .glb.
 
-The meshes are the renderer's (``artic_sim.render.meshes.ArticulatorMeshes``), posed from
-the same joint trajectories resampled to the video's frames:
+The meshes are the video's (``artic_sim.render.meshes.ArticulatorMeshes`` with the anatomy
+the video uses: VocalTractLab's surfaces where ``vocaltractlab_cython`` is installed,
+``artic_sim.render.anatomy``, else the model's own shapes), posed from the same joint
+trajectories resampled to the video's frames:
 
-    rigid parts   one node per MuJoCo body, carrying its visible geoms (one primitive per
-                  colour, in the body's frame); the node's translation and rotation are
-                  keyframed at every video frame (the body's xpos, xquat).
-    skinned       the tongue (any ``SkinnedSurface``) as a glTF skin whose joints are its
-                  segment bodies' nodes: its linear-blend skinning is glTF's own, so the
-                  surface deforms with the bodies without per-frame vertex data.
+    bodies        one node per MuJoCo body that carries or moves a mesh; its translation
+                  and rotation are keyframed at every video frame (the body's xpos, xquat).
+    rigid         the model's visible geoms (one primitive per colour, in the body's frame,
+                  on the body's node), and the surfaces skinned to one body only
+                  (VocalTractLab's teeth, palate, velum...: a child node of that body's).
+    skinned       the surfaces skinned to several bodies (the tongue, the lips, the mouth
+                  floor, the face's skin; the model's tube tongue) as glTF skins whose joints
+                  are those bodies' nodes, with the renderer's weights: glTF's linear-blend
+                  skinning is the renderer's own deformation, so no per-frame vertex data.
+    views         each surface mesh's ``extras.views`` says where the video draws it: "cut"
+                  (the midsagittal cutaway: VocalTractLab's one-sided halves, the tongue's
+                  section, the markers), "full" (the face views: the two-sided surfaces, the
+                  face) or "all"; the model's rigid shapes have none (the cutaway cuts them).
     markers       the coil sites as small spheres on their bodies (as the video draws
                   them) and, when given, the coil targets as spheres with translation keys.
     flexes        not exported (no model of the project has one): their names are listed
@@ -18,9 +27,10 @@ Axes: glTF is y-up with +z towards the viewer; the model frame (x anterior, y to
 speaker's left, z superior) maps to glTF (X, Y, Z) = (y, z, x), a rotation, so the speaker
 faces +Z (Blender's front view, three.js's default camera). Units are metres. One animation
 per trajectory (e.g. "physics", "analytic"), LINEAR interpolation, keyframes at
-j / fps for every video frame j; ``extras`` carry fps, frame count and the speech's duration.
-Blender's importer maps seconds to frames at the scene's rate: set the scene to the export's
-fps (30) before importing to get one keyframe per frame.
+j / fps for every video frame j; ``extras`` carry fps, frame count, the speech's duration
+and the anatomy ("vtl" or "shapes"). Blender's importer maps seconds to frames at the
+scene's rate: set the scene to the export's fps (30) before importing to get one keyframe
+per frame.
 """
 
 from __future__ import annotations
@@ -64,6 +74,7 @@ class GlbSummary:
     animations: tuple
     n_bytes: int
     not_exported: tuple = ()  # surfaces left out (MuJoCo flexes)
+    anatomy: str = "shapes"  # the meshes: "vtl" (VocalTractLab's) or "shapes" (the model's)
 
 
 class _Buffer:
@@ -200,31 +211,60 @@ def _body_name(m: mujoco.MjModel, body: int) -> str:
     return mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
 
 
-def _skin_arrays(weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(JOINTS_0 (V, 4) uint16, WEIGHTS_0 (V, 4) float) of skinning weights (V, K): each
-    vertex's four largest weights, renormalised (the tongue's tube has two per vertex)."""
-    k = weights.shape[1]
-    w = np.pad(weights, ((0, 0), (0, max(0, 4 - k))))
-    joints = np.argsort(-w, axis=1, kind="stable")[:, :4]
+def _skin_arrays(weights: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """[(JOINTS_n (V, 4) uint16, WEIGHTS_n (V, 4) float)] of skinning weights (V, K): each
+    vertex's nonzero weights, largest first, four per set and as many sets as the vertex
+    with the most needs (one for the renderer's surfaces: at most four bones a vertex)."""
+    n_sets = max(1, -(-int((weights > 0).sum(axis=1).max()) // 4))
+    w = np.pad(weights, ((0, 0), (0, max(0, 4 * n_sets - weights.shape[1]))))
+    joints = np.argsort(-w, axis=1, kind="stable")[:, :4 * n_sets]
     top = np.take_along_axis(w, joints, axis=1)
     top /= top.sum(axis=1, keepdims=True)
-    joints = np.where(top > 0, joints, 0)
-    return joints.astype(np.uint16), top
+    joints = np.where(top > 0, joints, 0).astype(np.uint16)
+    return [(joints[:, 4 * i:4 * i + 4], top[:, 4 * i:4 * i + 4]) for i in range(n_sets)]
+
+
+def _surface_rgba(s) -> tuple:
+    return s.rgba if s.rgba is not None else PART_RGBA.get(s.part, PART_RGBA["other"])
+
+
+def _surface_mesh(buf: _Buffer, materials: _Materials, s, verts: np.ndarray,
+                  attrs: Optional[dict] = None) -> dict:
+    """One glTF mesh of a renderer's surface ``s``: its name, part and the views the video
+    draws it in (extras.views: "all", "cut" the cutaway, "full" the face views)."""
+    mat = materials(_surface_rgba(s), s.part)
+    return {"name": s.name, "extras": {"part": s.part, "views": s.views},
+            "primitives": [_primitive(buf, verts, s.faces, mat, True, attrs)]}
+
+
+def _rigid_surfaces(meshes: ArticulatorMeshes, buf: _Buffer, materials: _Materials
+                    ) -> dict:
+    """{body id: [glTF mesh]} of the skinned surfaces with a single bone (VocalTractLab's
+    teeth, palate, velum...): rigid on that body, in its frame."""
+    out: dict = {}
+    for s in meshes.skinned:
+        if len(s.body_ids) == 1:
+            out.setdefault(int(s.body_ids[0]), []).append(
+                _surface_mesh(buf, materials, s, s.vertices_bone_m[0]))
+    return out
 
 
 def _skinned_node_meshes(meshes: ArticulatorMeshes, buf: _Buffer, materials: _Materials,
                          joint_node: dict) -> tuple[list, list]:
-    """(glTF meshes, skins) of the skinned surfaces at the home posture (their bind pose)."""
+    """(glTF meshes, skins) of the surfaces skinned to two or more bodies, at the home
+    posture (their bind pose): glTF's linear-blend skinning with the renderer's weights
+    is the renderer's deformation."""
     home = meshes.kinematics(meshes.home_qpos)
     out_meshes, skins = [], []
     for s in meshes.skinned:
+        if len(s.body_ids) == 1:
+            continue
         verts = s.posed_m(home.xpos, home.xmat) @ MODEL_TO_GLTF.T
-        joints, weights = _skin_arrays(s.weights)
-        attrs = {"JOINTS_0": buf.add(joints, _USHORT, _ARRAY_BUFFER),
-                 "WEIGHTS_0": buf.add(weights, _FLOAT, _ARRAY_BUFFER)}
-        mat = materials(PART_RGBA.get(s.part, PART_RGBA["other"]), s.part)
-        out_meshes.append({"name": s.name, "extras": {"part": s.part},
-                           "primitives": [_primitive(buf, verts, s.faces, mat, True, attrs)]})
+        attrs = {}
+        for i, (joints, weights) in enumerate(_skin_arrays(s.weights)):
+            attrs[f"JOINTS_{i}"] = buf.add(joints, _USHORT, _ARRAY_BUFFER)
+            attrs[f"WEIGHTS_{i}"] = buf.add(weights, _FLOAT, _ARRAY_BUFFER)
+        out_meshes.append(_surface_mesh(buf, materials, s, verts, attrs))
         ibm = np.zeros((len(s.body_ids), 4, 4))
         for i, b in enumerate(s.body_ids):
             bind = np.eye(4)
@@ -283,7 +323,7 @@ def _marker_mesh(meshes: ArticulatorMeshes, buf: _Buffer, materials: _Materials,
                                         radius=MARKER_RADIUS_FRACTION * span)
     prim = _primitive(buf, np.asarray(sphere.vertices, dtype=np.float64),
                       np.asarray(sphere.faces, dtype=np.int32), materials(rgba, name), True)
-    return {"name": name, "primitives": [prim], "extras": {"part": name}}
+    return {"name": name, "primitives": [prim], "extras": {"part": name, "views": "cut"}}
 
 
 def _coil_nodes(m: mujoco.MjModel, coil_sites, body_node: dict, mesh_index: int) -> dict:
@@ -334,39 +374,71 @@ def _frames(meshes: ArticulatorMeshes, qpos_rows: dict, targets_m, frame_rate_hz
             n / float(frame_rate_hz))
 
 
-def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
-                   frame_rate_hz: float = FRAME_RATE_HZ, coil_sites=COIL_SITES,
-                   targets_m: Optional[np.ndarray] = None) -> tuple[dict, bytes, GlbSummary]:
-    """(glTF JSON, binary chunk, summary) of ``model``'s meshes animated by the trajectories
-    ``qpos_rows`` {label: qpos (T, nq) at ``frame_rate_hz``}, keyed at ``fps``.
+def _site_bodies(m: mujoco.MjModel, coil_sites) -> set:
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n) for n in coil_sites]
+    return {int(m.site_bodyid[i]) for i in ids if i >= 0}
 
-    ``model``: an MjModel, an ``ArticulatorModel`` or ``ArticulatorMeshes``. The frames are
-    the video's (``artic_sim.render.frames.resample_qpos``): ceil(T / frame_rate_hz * fps).
-    ``coil_sites``: the sites drawn as markers (() for none); ``targets_m``: coil targets
-    (T, n, 3) m drawn as markers too, or None.
-    """
-    meshes = model if isinstance(model, ArticulatorMeshes) else ArticulatorMeshes(model)
-    frames, duration_s = _frames(meshes, qpos_rows, targets_m, frame_rate_hz, fps)
-    n_frames = len(next(iter(frames.values())))
+
+def _body_nodes(meshes: ArticulatorMeshes, bodies: list, rigid: dict, surfaces: dict,
+                names_taken: set) -> tuple[list, list]:
+    """(nodes, glTF meshes): the root "articulator", one node per body at its home pose
+    carrying its rigid pieces' mesh (the model's shapes), and a child node per rigid
+    surface (VocalTractLab's). A body named like a surface is called NAME_bone."""
     m = meshes.mj_model
-    buf, materials = _Buffer(), _Materials()
-    rigid = _rigid_meshes(meshes, buf, materials)
-    bodies = sorted(set(rigid) | {int(b) for s in meshes.skinned for b in s.body_ids})
     body_node = {b: 1 + i for i, b in enumerate(bodies)}
     home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
-    gl_meshes, nodes = [], [{"name": "articulator", "children": [body_node[b] for b in bodies]}]
+    nodes = [{"name": "articulator", "children": [body_node[b] for b in bodies]}]
+    gl_meshes = []
     for i, b in enumerate(bodies):
-        node = {"name": _body_name(m, b), "translation": [float(v) for v in home_t[0, i]],
+        name = _body_name(m, b)
+        node = {"name": name + "_bone" if name in names_taken else name,
+                "translation": [float(v) for v in home_t[0, i]],
                 "rotation": [float(v) for v in home_r[0, i]]}
         if b in rigid:
             node["mesh"] = len(gl_meshes)
             gl_meshes.append(rigid[b])
         nodes.append(node)
+    for b, items in surfaces.items():
+        for mesh in items:
+            nodes[body_node[b]].setdefault("children", []).append(len(nodes))
+            nodes.append({"name": mesh["name"], "mesh": len(gl_meshes)})
+            gl_meshes.append(mesh)
+    return nodes, gl_meshes
+
+
+def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
+                   frame_rate_hz: float = FRAME_RATE_HZ, coil_sites=COIL_SITES,
+                   targets_m: Optional[np.ndarray] = None, anatomy: str = "auto"
+                   ) -> tuple[dict, bytes, GlbSummary]:
+    """(glTF JSON, binary chunk, summary) of ``model``'s meshes animated by the trajectories
+    ``qpos_rows`` {label: qpos (T, nq) at ``frame_rate_hz``}, keyed at ``fps``.
+
+    ``model``: an MjModel, an ``ArticulatorModel`` or ``ArticulatorMeshes`` (used as it
+    is); else its meshes are the video's: ``anatomy`` "auto" (VocalTractLab's where it is
+    installed, else the model's shapes with a one-line note), "vtl" or "shapes". The frames
+    are the video's (``artic_sim.render.frames.resample_qpos``): ceil(T / frame_rate_hz *
+    fps). ``coil_sites``: the sites drawn as markers (() for none); ``targets_m``: coil
+    targets (T, n, 3) m drawn as markers too, or None.
+    """
+    meshes = (model if isinstance(model, ArticulatorMeshes)
+              else ArticulatorMeshes(model, anatomy=anatomy))
+    frames, duration_s = _frames(meshes, qpos_rows, targets_m, frame_rate_hz, fps)
+    n_frames = len(next(iter(frames.values())))
+    m = meshes.mj_model
+    buf, materials = _Buffer(), _Materials()
+    rigid = _rigid_meshes(meshes, buf, materials)
+    surfaces = _rigid_surfaces(meshes, buf, materials)
+    bodies = sorted(set(rigid) | set(surfaces) | _site_bodies(m, coil_sites)
+                    | {int(b) for s in meshes.skinned for b in s.body_ids})
+    body_node = {b: 1 + i for i, b in enumerate(bodies)}
+    nodes, gl_meshes = _body_nodes(meshes, bodies, rigid, surfaces,
+                                   {s.name for s in meshes.skinned})
     coils = _coil_nodes(m, coil_sites, body_node, len(gl_meshes))
     if coils:
         gl_meshes.append(_marker_mesh(meshes, buf, materials, COIL_RGBA, "coil"))
     for parent, children in coils.items():
-        nodes[parent]["children"] = list(range(len(nodes), len(nodes) + len(children)))
+        nodes[parent].setdefault("children", []).extend(
+            range(len(nodes), len(nodes) + len(children)))
         nodes += children
     tracks = []
     if targets_m is not None:
@@ -383,11 +455,13 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
         scene_nodes.append(len(nodes))
         nodes.append({"name": mesh["name"], "mesh": len(gl_meshes), "skin": i})
         gl_meshes.append(mesh)
+    home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
     anims = _animations(buf, meshes, frames, bodies, body_node, (home_t[0], home_r[0]), fps,
                         duration_s, tuple(tracks))
     skipped = [f.name for f in meshes.flexes]
     doc = {"asset": {"version": "2.0", "generator": "artic-sim (artic_sim.render.gltf)",
                      "extras": {"fps": float(fps), "frames": n_frames, "duration_s": duration_s,
+                                "anatomy": meshes.anatomy,
                                 "axes": "glTF (X, Y, Z) = model (y left, z up, x anterior)",
                                 "not_exported": skipped}},
            "scene": 0, "scenes": [{"name": "articulator", "nodes": scene_nodes}],
@@ -398,7 +472,7 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
         del doc["skins"]
     summary = GlbSummary(n_frames, float(fps), duration_s,
                          {g["name"]: g["extras"]["part"] for g in gl_meshes},
-                         tuple(frames), 0, tuple(skipped))
+                         tuple(frames), 0, tuple(skipped), meshes.anatomy)
     return doc, bytes(buf.data), summary
 
 
@@ -434,14 +508,15 @@ def read_glb(data: bytes) -> tuple[dict, bytes]:
 
 def write_animation_glb(path, model, qpos_rows: dict, fps: float = VIDEO_FPS,
                         frame_rate_hz: float = FRAME_RATE_HZ, coil_sites=COIL_SITES,
-                        targets_m: Optional[np.ndarray] = None) -> GlbSummary:
+                        targets_m: Optional[np.ndarray] = None, anatomy: str = "auto"
+                        ) -> GlbSummary:
     """Write ``path`` (.glb, atomically) of :func:`animation_gltf`; returns its summary."""
     from dataclasses import replace
 
     from artic_sim.io.atomic import write_bytes
 
     doc, binary, summary = animation_gltf(model, qpos_rows, fps, frame_rate_hz, coil_sites,
-                                          targets_m)
+                                          targets_m, anatomy)
     data = glb_bytes(doc, binary)
     write_bytes(Path(path), data)
     return replace(summary, n_bytes=len(data))

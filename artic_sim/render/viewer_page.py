@@ -4,11 +4,16 @@ Everything is inside the one file: the GLB and the audio (16-bit WAV) as base64,
 project's own small player (below, no third-party JavaScript): it parses the GLB, samples
 the animation's node tracks at the audio's current time, skins the skinned meshes on the
 CPU (glTF's linear-blend skinning) and draws with WebGL, or with a 2-D canvas (flat-shaded
-triangles, back to front) where WebGL is unavailable. Controls: play / pause (Space),
-a time slider, views (cut-away side, front, three-quarter), the midsagittal cut, drag to
-orbit, wheel to zoom; the address ``viewer.html#t=0.8&view=front&anim=analytic`` opens at
-a moment, a view and a trajectory (``&renderer=2d``: the 2-D canvas). The player reads only what ``artic_sim.render.gltf`` writes: TRS
-node animation, skins, float / unsigned-int accessors, triangles.
+triangles, back to front) where WebGL is unavailable. It draws what the video draws in
+each view: with "midsagittal cut" on, the meshes whose ``extras.views`` is "cut" or "all"
+(VocalTractLab's one-sided halves, the tongue's section, the coil markers) and the model's
+own rigid shapes cut at the midsagittal plane; with it off, those of "full" or "all" (the
+two-sided surfaces and the face). Controls: play / pause (Space), a time slider, views
+(cut-away side, front, three-quarter), the midsagittal cut, drag to orbit, wheel to zoom;
+the address ``viewer.html#t=0.8&view=front&anim=analytic`` opens at a moment, a view and a
+trajectory (``&renderer=2d``: the 2-D canvas). The player reads only what
+``artic_sim.render.gltf`` writes: TRS node animation, skins, float / unsigned-int
+accessors, triangles.
 """
 
 from __future__ import annotations
@@ -139,12 +144,15 @@ class Model {
     this.prims = [];
     doc.nodes.forEach((n, ni) => { if (n.mesh === undefined) return;
       const mesh = doc.meshes[n.mesh], part = (mesh.extras || {}).part || "";
+      const views = (mesh.extras || {}).views || "";  // "cut", "full", "all"; "" to be cut
       for (const p of mesh.primitives) {
         const mat = doc.materials[p.material].pbrMetallicRoughness.baseColorFactor;
-        const prim = {node: ni, part, colour: mat, pos: doc.read(p.attributes.POSITION),
+        const prim = {node: ni, part, views, colour: mat, pos: doc.read(p.attributes.POSITION),
                       nrm: doc.read(p.attributes.NORMAL), idx: doc.read(p.indices)};
         if (n.skin !== undefined) { prim.joints = doc.read(p.attributes.JOINTS_0);
-          prim.weights = doc.read(p.attributes.WEIGHTS_0);
+          prim.sets = [];  // every JOINTS_n / WEIGHTS_n pair
+          for (let k = 0; p.attributes["JOINTS_" + k] !== undefined; k++)
+            prim.sets.push([doc.read(p.attributes["JOINTS_" + k]), doc.read(p.attributes["WEIGHTS_" + k])]);
           prim.outPos = new Float32Array(prim.pos.length); prim.outNrm = new Float32Array(prim.nrm.length); }
         this.prims.push(prim); } });
     this.skins = (doc.skins || []).map(s => ({joints: s.joints, ibm: doc.read(s.inverseBindMatrices)}));
@@ -183,8 +191,8 @@ class Model {
     for (let v = 0; v < nv; v++) { let x = 0, y = 0, z = 0, a = 0, b = 0, c = 0;
       const pv = [p.pos[3 * v], p.pos[3 * v + 1], p.pos[3 * v + 2]];
       const nn = [p.nrm[3 * v], p.nrm[3 * v + 1], p.nrm[3 * v + 2]];
-      for (let k = 0; k < 4; k++) { const w = p.weights[4 * v + k]; if (!w) continue;
-        const m = mats[p.joints[4 * v + k]], q = M4.apply(m, pv, 1), r = M4.apply(m, nn, 0);
+      for (const [js, ws] of p.sets) for (let k = 0; k < 4; k++) { const w = ws[4 * v + k]; if (!w) continue;
+        const m = mats[js[4 * v + k]], q = M4.apply(m, pv, 1), r = M4.apply(m, nn, 0);
         x += w * q[0]; y += w * q[1]; z += w * q[2]; a += w * r[0]; b += w * r[1]; c += w * r[2]; }
       const l = Math.hypot(a, b, c) || 1;
       p.outPos.set([x, y, z], 3 * v); p.outNrm.set([a / l, b / l, c / l], 3 * v); }
@@ -199,8 +207,12 @@ class Model {
     return {centre: lo.map((v, j) => 0.5 * (v + hi[j])), radius: 0.5 * Math.hypot(...hi.map((v, j) => v - lo[j]))}; }
 }
 
-// ---- drawing: WebGL, else a 2-D canvas; the cut-away keeps the tongue and markers whole
+// ---- drawing: WebGL, else a 2-D canvas. As the video: a mesh with extras.views "cut" is
+// drawn in the cut-away only, "full" in the other views only, "all" in both; the model's
+// rigid shapes (no views) are cut at the midsagittal plane in the cut-away
 const UNCUT = new Set(["tongue", "coil", "target"]);
+const shown = (p, cut) => p.views === "all" || p.views === "" || (p.views === "cut") === cut;
+const clipped = (p, cut) => cut && p.views === "" && !UNCUT.has(p.part);
 const VS = `attribute vec3 pos; attribute vec3 nrm; uniform mat4 model, viewProj;
 varying vec3 vWorld; varying vec3 vNrm;
 void main() { vec4 w = model * vec4(pos, 1.0); vWorld = w.xyz; vNrm = mat3(model) * nrm;
@@ -239,6 +251,7 @@ class GlView {
     gl.clearColor(0.12, 0.13, 0.16, 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
     gl.uniformMatrix4fv(this.loc.viewProj, false, viewProj); gl.uniform3fv(this.loc.eye, eye);
     for (const p of this.model.prims) {
+      if (!shown(p, cut)) continue;
       if (!p.uploaded || p.joints) {
         gl.bindBuffer(gl.ARRAY_BUFFER, p.bPos); gl.bufferData(gl.ARRAY_BUFFER, this.model.positions(p), gl.DYNAMIC_DRAW);
         gl.bindBuffer(gl.ARRAY_BUFFER, p.bNrm); gl.bufferData(gl.ARRAY_BUFFER, this.model.normals(p), gl.DYNAMIC_DRAW);
@@ -247,7 +260,7 @@ class GlView {
       gl.bindBuffer(gl.ARRAY_BUFFER, p.bNrm); gl.enableVertexAttribArray(this.aNrm); gl.vertexAttribPointer(this.aNrm, 3, gl.FLOAT, false, 0, 0);
       gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, p.bIdx);
       gl.uniformMatrix4fv(this.loc.model, false, this.model.modelMatrix(p));
-      gl.uniform4fv(this.loc.colour, p.colour); gl.uniform1f(this.loc.cut, cut && !UNCUT.has(p.part) ? 1 : 0);
+      gl.uniform4fv(this.loc.colour, p.colour); gl.uniform1f(this.loc.cut, clipped(p, cut) ? 1 : 0);
       gl.drawElements(gl.TRIANGLES, p.glIdx.length, p.idxType, 0); }
   }
 }
@@ -268,9 +281,10 @@ class CanvasView {  // flat-shaded triangles sorted back to front, cut at the pl
       return out; };
     ctx.fillStyle = "rgb(31,33,41)"; ctx.fillRect(0, 0, w, h);
     for (const p of this.model.prims) {
+      if (!shown(p, cut)) continue;
       const m = this.model.modelMatrix(p), ps = this.model.positions(p), nv = ps.length / 3, world = [];
       for (let v = 0; v < nv; v++) world.push(M4.apply(m, [ps[3 * v], ps[3 * v + 1], ps[3 * v + 2]], 1));
-      const cutHere = cut && !UNCUT.has(p.part);
+      const cutHere = clipped(p, cut);
       for (let i = 0; i < p.idx.length; i += 3) {
         let tri = [world[p.idx[i]], world[p.idx[i + 1]], world[p.idx[i + 2]]];
         const e1 = [0, 1, 2].map(j => tri[1][j] - tri[0][j]), e2 = [0, 1, 2].map(j => tri[2][j] - tri[0][j]);
@@ -366,16 +380,17 @@ GLB_NAME, VIEWER_NAME = "animation.glb", "viewer.html"
 
 def export_animation(folder: PathLike, model, qpos_rows: dict, fps: float,
                      audio_path: Optional[PathLike] = None, title: str = "artic-sim",
-                     targets_m=None) -> dict:
-    """Write ``folder``/animation.glb (``artic_sim.render.gltf``) of the trajectories
-    {label: qpos (T, nq) at 200 Hz} keyed at ``fps`` (coil targets (T, 6, 3) m as markers
-    when given), and ``folder``/viewer.html playing it with the speech of ``audio_path``;
+                     targets_m=None, anatomy: str = "auto") -> dict:
+    """Write ``folder``/animation.glb (``artic_sim.render.gltf``: the video's meshes,
+    ``anatomy`` as there) of the trajectories {label: qpos (T, nq) at 200 Hz} keyed at
+    ``fps`` (coil targets (T, 6, 3) m as markers when given), and ``folder``/viewer.html playing it with the speech of ``audio_path``;
     returns what a run's report says of them."""
     from artic_sim.io.atomic import write_bytes
     from artic_sim.render.gltf import animation_gltf, glb_bytes
 
     folder = Path(folder)
-    doc, binary, summary = animation_gltf(model, qpos_rows, fps, targets_m=targets_m)
+    doc, binary, summary = animation_gltf(model, qpos_rows, fps, targets_m=targets_m,
+                                          anatomy=anatomy)
     glb = glb_bytes(doc, binary)
     write_bytes(folder / GLB_NAME, glb)
     page = write_viewer(folder / VIEWER_NAME, glb, audio_path, title)
@@ -385,6 +400,7 @@ def export_animation(folder: PathLike, model, qpos_rows: dict, fps: float,
         print(f"note: {', '.join(summary.not_exported)} (MuJoCo flexes) are not in "
               f"{GLB_NAME}", file=sys.stderr)
     return {"glb": GLB_NAME, "viewer": VIEWER_NAME, "frames": summary.frames,
+            "anatomy": summary.anatomy,
             "fps": summary.fps, "duration_s": summary.duration_s,
             "animations": list(summary.animations), "meshes": summary.meshes,
             "glb_bytes": len(glb), "viewer_bytes": page.stat().st_size,
