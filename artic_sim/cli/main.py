@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 from typing import Optional, Sequence
 
 from artic_sim.errors import ArticError
@@ -63,8 +65,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every half-written output is removed on the
+    way out (the same clean-up paths as Ctrl-C and errors)."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
 def _execute(parser: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> int:
     args = parser.parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
     try:
         return int(args._run(args) or 0)
     except ArticError as exc:
@@ -73,6 +86,12 @@ def _execute(parser: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> 
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("error: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -147,7 +147,7 @@ class VideoWriter(CloseOrAbort):
             return self.path
         gen, self._gen = self._gen, None
         if self.n_frames == 0:
-            gen.close()
+            _close_quietly(gen)
             self._tmp.unlink(missing_ok=True)
             raise RenderError("no frames were written", self.path)
         try:
@@ -167,10 +167,24 @@ class VideoWriter(CloseOrAbort):
         if self._gen is not None:
             gen, self._gen = self._gen, None
             try:
-                gen.close()
+                _close_quietly(gen)
             except Exception:
                 pass
         self._tmp.unlink(missing_ok=True)
+
+
+def _close_quietly(gen) -> None:
+    """Close an encoder whose file is being thrown away, without imageio-ffmpeg's warning that
+    the (deleted) video is invalid: the caller reports the failure in one line."""
+    import logging
+
+    log = logging.getLogger("imageio_ffmpeg")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        gen.close()
+    finally:
+        log.setLevel(level)
 
 
 def write_video(path, frames: Iterable[np.ndarray], fps: float = VIDEO_FPS,

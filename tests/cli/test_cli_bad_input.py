@@ -123,3 +123,27 @@ def test_bad_size_and_fps(tmp_path, capsys, good_features):
     _fails([good_features, "--size", "big", "--out", tmp_path / "out"], tmp_path, capsys,
            "640x480")
     _fails([good_features, "--fps", "0", "--out", tmp_path / "out"], tmp_path, capsys, "--fps")
+
+
+def test_sigterm_leaves_no_half_written_output(tmp_path):
+    """A run stopped by SIGTERM (a batch system's kill, `timeout`) exits 143 with a one-line
+    message and removes its temporary folder, as an error or Ctrl-C does."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from artic_sim.resources import examples_dir
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "artic_sim.cli.main", "animate", str(examples_dir() / "example.wav"),
+                             "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".out.tmp-*")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before its temporary folder was seen"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.strip() == "error: terminated", err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
