@@ -207,6 +207,9 @@ class Calibration:
         return cls.from_dict(d, p)
 
 
+REST_ROWS = 256  # rows of the (T, T) frame distances held at once by rest_frame_cm
+
+
 def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_frames: int = 4000) -> np.ndarray:
     """The rest posture (12,) cm: the mode (densest cluster) of the frames.
 
@@ -214,7 +217,8 @@ def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_
     channels) is closest is the centre of the densest cluster: the posture the speaker
     keeps returning to (the silences before, between and after the words).  The rest
     posture is the mean of its n nearest frames.  Long inputs are thinned to
-    ``max_frames`` evenly spaced frames first (distances are O(T^2)).
+    ``max_frames`` evenly spaced frames first (distances are O(T^2) in time); the
+    distances are computed :data:`REST_ROWS` rows at a time, so the memory is O(T).
     """
     e = check_ema_cm(ema_cm)
     if not 0 < rest_fraction <= 1:
@@ -223,11 +227,19 @@ def rest_frame_cm(ema_cm: np.ndarray, rest_fraction: float = REST_FRACTION, max_
         e = e[np.linspace(0, e.shape[0] - 1, max_frames).astype(int)]
     n = max(1, int(round(rest_fraction * e.shape[0])))
     sq = np.sum(e * e, axis=1)
-    dist2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * e @ e.T, 0.0)  # (T, T)
-    nth = np.partition(dist2, n - 1, axis=1)[:, n - 1]  # squared distance to the n-th nearest (self included)
+    nth = np.empty(e.shape[0])  # squared distance to the n-th nearest (self included)
+    for a in range(0, e.shape[0], REST_ROWS):
+        nth[a:a + REST_ROWS] = np.partition(_dist2_rows(e, sq, a, a + REST_ROWS), n - 1,
+                                            axis=1)[:, n - 1]
     centre = int(np.argmin(nth))
-    idx = np.argsort(dist2[centre], kind="stable")[:n]
+    idx = np.argsort(_dist2_rows(e, sq, centre, centre + 1)[0], kind="stable")[:n]
     return e[idx].mean(axis=0)
+
+
+def _dist2_rows(e: np.ndarray, sq: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Squared distances (b - a, T) of frames ``a .. b - 1`` to every frame of ``e``
+    (``sq``: the frames' squared norms)."""
+    return np.maximum(sq[a:b, None] + sq[None, :] - 2.0 * e[a:b] @ e.T, 0.0)
 
 
 def similarity_fit(src: np.ndarray, dst: np.ndarray, weights: Optional[np.ndarray] = None):
