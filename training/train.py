@@ -70,6 +70,7 @@ DEFAULTS: dict = {
     "speakers": None,              # splits by speaker
     "exclude": None,               # {"generator": [...]}
     "feature_cache": None,
+    "extra_train_corpora": [],     # folders whose every utterance is added to the training split
     "conv_channels": 128, "conv_kernel": 5, "conv_strides": [1, 2],   # conv_bigru / tcn front end
     "tcn_dilations": [1, 2, 4, 8, 16, 1, 2, 4, 8, 16], "tcn_kernel": 3,
     "causal": False, "lookahead_frames": 0,   # tcn: left-padded convolutions, output delayed (streaming)
@@ -490,9 +491,34 @@ def prepare(cfg: dict, corpus_dir, limit_valid: int | None = None, allow_partial
     train_utts = load_utterances(corpus, train_names, spec, aug if aug and aug.get("copies") else None,
                                  int(cfg["seed"]), cfg.get("feature_cache"), log)
     valid_utts = load_utterances(corpus, valid_names, spec, None, 0, cfg.get("feature_cache"), log)
+    train_utts += _extra_train_utterances(cfg, spec, allow_partial, log)
     check_shapes(train_utts, spec.width)
     check_shapes(valid_utts, spec.width)
     return train_utts, valid_utts
+
+
+def _extra_train_utterances(cfg: dict, spec, allow_partial: bool, log=None) -> list[Utterance]:
+    """Every utterance of each ``extra_train_corpora`` folder (all its splits), for training
+    only: more data of a speaker the main corpus trains on (e.g. the reference speaker). Names
+    get the folder's name as a prefix; each folder has its own feature cache and its own
+    augmentation draws (seed + 1000 k)."""
+    from artic_sim.training.data import load_utterances, open_training_corpus
+
+    out = []
+    for k, folder in enumerate(cfg.get("extra_train_corpora") or []):
+        corpus = open_training_corpus(folder, allow_partial)
+        names = [n for split in ("train", "validation", "test") for n in corpus.utterances(split)]
+        if not names:
+            raise DataError("extra training corpus has no utterances", folder)
+        aug = cfg.get("augment")
+        cache = cfg.get("feature_cache")
+        utts = load_utterances(corpus, names, spec, aug if aug and aug.get("copies") else None,
+                               int(cfg["seed"]) + 1000 * (k + 1),
+                               None if cache is None else Path(cache) / f"extra_{k}_{Path(folder).name}", log)
+        for u in utts:
+            u.name = f"{Path(folder).name}/{u.name}"
+        out += utts
+    return out
 
 
 def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance], out_dir,
@@ -601,5 +627,7 @@ def train(config: dict, corpus_dir, out_dir, device: str = "auto", resume: bool 
     cfg = merge_config(config)
     train_utts, valid_utts = prepare(cfg, corpus_dir, allow_partial=allow_partial, log=log)
     info = corpus_info(Path(corpus_dir))
+    if cfg.get("extra_train_corpora"):
+        info["extra_train_corpora"] = [corpus_info(Path(f)) for f in cfg["extra_train_corpora"]]
     info["utterances_used"] = {"train": [u.name for u in train_utts], "validation": [u.name for u in valid_utts]}
     return train_on(cfg, train_utts, valid_utts, out_dir, info, device, resume, log)

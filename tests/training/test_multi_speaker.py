@@ -105,6 +105,31 @@ def test_augmented_copies_are_deterministic_and_cached(corpus, tmp_path):
     assert not np.array_equal(other[0].variants[0], a[0].variants[0])
 
 
+def test_extra_train_corpora_add_every_utterance_to_training_only(corpus, tmp_path):
+    """An ``extra_train_corpora`` folder adds all its utterances (every split) to training,
+    named after the folder, with their own augmentation draws; validation is unchanged."""
+    import shutil
+
+    from artic_sim.training.train import merge_config, prepare
+
+    extra = tmp_path / "more_s1"
+    shutil.copytree(corpus, extra)
+    cfg = merge_config({**CONV_CFG, "augment": {"copies": 1, "codec": {"p": 0.0}, "noise": {"p": 1.0}}})
+    base_train, base_valid = prepare(cfg, corpus)
+    train, valid = prepare({**cfg, "extra_train_corpora": [str(extra)], "feature_cache": str(tmp_path / "c")},
+                           corpus)
+    n_extra = sum(len(f.read_text().split()) for f in (extra / "filesets").glob("*files.txt"))
+    assert len(train) == len(base_train) + n_extra
+    assert [u.name for u in valid] == [u.name for u in base_valid]
+    added = train[len(base_train):]
+    assert all(u.name.startswith("more_s1/") for u in added)
+    twin = next(u for u in added if u.name == f"more_s1/{base_train[0].name}")
+    np.testing.assert_array_equal(twin.features, base_train[0].features)  # same audio, same clean features
+    assert not np.array_equal(twin.variants[0], base_train[0].variants[0])  # its own noise draw
+    with pytest.raises(DataError):
+        prepare({**cfg, "extra_train_corpora": [str(tmp_path / "absent")]}, corpus)
+
+
 def test_draw_variants_mixes_clean_and_augmented():
     from artic_sim.speech.windows import Normaliser
     from artic_sim.training.data import Utterance, frame_set
