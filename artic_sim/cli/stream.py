@@ -24,6 +24,13 @@ def add_arguments(parser) -> None:
     parser.add_argument("--pace", action="store_true", help="feed a file no faster than real time")
     parser.add_argument("--no-physics", action="store_true", help="EMA only: no fit, no simulation")
     parser.add_argument("--force", action="store_true", help="replace an existing output folder")
+    parser.add_argument("--view", action="store_true",
+                        help="show the simulated articulators live in the MuJoCo viewer (needs a display; "
+                             "a file is then fed at real time); closing the window ends the stream")
+    parser.add_argument("--max-seconds", type=float, default=None, metavar="S",
+                        help="with --view: close the viewer (and end the stream) after S seconds")
+    parser.add_argument("--screenshot", metavar="PNG", default=None,
+                        help="with --view and --max-seconds: save a screenshot just before closing")
 
 
 def _model_dir(arg):
@@ -52,6 +59,14 @@ def run(args) -> int:
     sources = [args.input is not None, args.stdin_rate is not None, args.mic]
     if sum(sources) != 1:
         raise DataError("give exactly one source: IN, --stdin-rate HZ or --mic")
+    if (args.max_seconds is not None or args.screenshot) and not args.view:
+        raise DataError("--max-seconds and --screenshot go with --view")
+    if args.screenshot and args.max_seconds is None:
+        raise DataError("--screenshot needs --max-seconds")
+    if args.view:  # before the model is loaded
+        from artic_sim.render.viewer import require_display
+
+        require_display()
     n_block = block_samples(args.block_ms)
     out = check_output(args.out, args.force)
     model = load_model(_model_dir(args.model))
@@ -70,12 +85,23 @@ def run(args) -> int:
         blocks, source = live.microphone_blocks(n_block, args.seconds), "microphone"
     else:
         blocks, source = live.pcm_blocks(sys.stdin.buffer, args.stdin_rate, args.stdin_format, n_block), "stdin"
-    rep = live.stream(blocks, out, model, articulator=articulator, calibration=calibration, block_ms=args.block_ms,
-                      source=source, n_frames=n_frames, pace=args.pace)
+    common = dict(articulator=articulator, calibration=calibration, block_ms=args.block_ms, source=source,
+                  n_frames=n_frames)
+    if args.view:
+        from pathlib import Path
+
+        from artic_sim.stream.live_view import view_stream
+
+        rep = view_stream(blocks, out, model, pace=args.pace or args.input is not None,
+                          max_seconds=args.max_seconds,
+                          screenshot=None if args.screenshot is None else Path(args.screenshot), **common)
+    else:
+        rep = live.stream(blocks, out, model, pace=args.pace, **common)
     c = rep["compute_per_block_ms"]
     print(f"{out}: {rep['frames']} frames ({rep['duration_s']:.2f} s), algorithmic latency "
           f"{rep['algorithmic_latency_ms']:.1f} ms, compute per {args.block_ms:g} ms block: mean "
           f"{c['mean'] if c['mean'] is not None else float('nan'):.2f} ms, p95 "
           f"{c['p95'] if c['p95'] is not None else float('nan'):.2f} ms, max "
-          f"{c['max'] if c['max'] is not None else float('nan'):.2f} ms")
+          f"{c['max'] if c['max'] is not None else float('nan'):.2f} ms"
+          + (f"; viewer showed {rep['viewer_frames_shown']} frames" if args.view else ""))
     return 0

@@ -11,6 +11,10 @@ Keys (besides the viewer's own):
 
 ``--articulator-only``: the model alone, simulated in real time; drag the muscles' controls in the
 viewer's Control panel (right-hand side) and watch the articulators move.
+
+Live: :func:`play_live` shows a stream's newest simulated frame at every sync of the viewer
+(``artic stream ... --view``, ``artic_sim.stream.live_view``), through :func:`show_frame`.
+Without a display (:func:`has_display`) every viewer is a one-line RenderError.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from typing import Optional
 import numpy as np
 
 from artic_sim.conventions import FRAME_RATE_HZ
-from artic_sim.errors import DataError
+from artic_sim.errors import DataError, RenderError
 
 KEY_SPACE, KEY_PERIOD, KEY_COMMA = 32, 46, 44
 KEY_RIGHT_BRACKET, KEY_LEFT_BRACKET, KEY_ZERO = 93, 91, 48
@@ -181,6 +185,87 @@ def add_skin(spec, mj_model, surf, verts_m: np.ndarray, data) -> None:
     skin.vertid, skin.vertweight = ids, weights
 
 
+def has_display() -> bool:
+    """Whether the viewer can open a window: Windows and macOS, or an X11 / Wayland display
+    (``$DISPLAY``, ``$WAYLAND_DISPLAY``)."""
+    import os
+    import sys
+
+    if sys.platform in ("win32", "darwin"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def require_display() -> None:
+    """RenderError (one line) unless :func:`has_display`."""
+    if not has_display():
+        raise RenderError("no display to open the viewer on ($DISPLAY and $WAYLAND_DISPLAY are "
+                          "unset): run it on a desktop, over ssh -X, or under xvfb-run")
+
+
+def _open_viewer(m, d, articulator, key_callback=None, show_right_ui: bool = False):
+    """``mujoco.viewer.launch_passive`` on ``m``, ``d``, the camera on the coils; returns
+    (the viewer, the threads that ran before it) for :func:`_close_viewer`."""
+    import threading
+
+    import mujoco
+    import mujoco.viewer
+
+    require_display()
+    before = set(threading.enumerate())
+    try:
+        viewer = mujoco.viewer.launch_passive(m, d, key_callback=key_callback,
+                                              show_left_ui=False, show_right_ui=show_right_ui)
+    except Exception as exc:  # GLFW could not make a window (no usable display or GL)
+        raise RenderError(f"the viewer could not open a window "
+                          f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    viewer.cam.lookat[:] = articulator.rest_coil_positions_m.mean(axis=0)
+    viewer.cam.distance = 0.22
+    viewer.cam.azimuth, viewer.cam.elevation = 125.0, -12.0
+    return viewer, before
+
+
+def _close_viewer(viewer, before: set) -> None:
+    import threading
+
+    viewer.close()
+    # the viewer runs in a daemon thread: let it destroy its window and GL context
+    # before the interpreter exits (killing it mid-teardown crashes the process)
+    for thread in set(threading.enumerate()) - before:
+        thread.join(timeout=60.0)
+
+
+def _time_is_up(elapsed_s: float, max_seconds: Optional[float],
+                screenshot: Optional[Path]) -> bool:
+    """Whether to close after ``elapsed_s`` (``max_seconds`` None: never); with a
+    ``screenshot``, once it is taken: the viewer renders in its own thread and on a
+    software GL its first frames can take seconds, so it waits (up to a minute more) until
+    the screen shows the scene."""
+    if max_seconds is None or elapsed_s < max_seconds:
+        return False
+    if screenshot is None:
+        return True
+    image = _grab_screen()
+    if shows_a_scene(image) or elapsed_s >= max_seconds + 60.0:
+        from artic_sim.render.video import write_png
+
+        write_png(Path(screenshot), image)
+        return True
+    return False
+
+
+def _home_data(articulator):
+    """(the viewer's model, its MjData at the home posture)."""
+    import mujoco
+
+    m = viewer_model(articulator)
+    d = mujoco.MjData(m)
+    d.qpos[:] = articulator.home_qpos
+    mujoco.mj_forward(m, d)
+    return m, d
+
+
 def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[float] = None,
          screenshot: Optional[Path] = None, speed: float = 1.0) -> int:
     """Open the viewer; play ``run`` (None: the model alone, simulated in real time).
@@ -189,12 +274,9 @@ def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[flo
     picture of the screen just before closing. Returns the number of frames shown.
     """
     import mujoco
-    import mujoco.viewer
 
-    m = viewer_model(articulator)
-    d = mujoco.MjData(m)
-    d.qpos[:] = articulator.home_qpos
-    mujoco.mj_forward(m, d)
+    require_display()
+    m, d = _home_data(articulator)
     playback = Playback(len(run.qpos)) if run is not None else None
     if playback is not None:
         playback.speed = speed
@@ -203,18 +285,11 @@ def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[flo
                             f"{m.nq}", run.source)
     shown = 0
     t_start = time.perf_counter()
-    import threading
-
-    before = set(threading.enumerate())
     # playing a run needs no panels; the model alone shows the Control panel's sliders
-    viewer = mujoco.viewer.launch_passive(
-        m, d, key_callback=playback.key if playback is not None else None,
-        show_left_ui=False, show_right_ui=playback is None)
+    viewer, before = _open_viewer(m, d, articulator,
+                                  playback.key if playback is not None else None,
+                                  show_right_ui=playback is None)
     try:
-        viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        viewer.cam.lookat[:] = articulator.rest_coil_positions_m.mean(axis=0)
-        viewer.cam.distance = 0.22
-        viewer.cam.azimuth, viewer.cam.elevation = 125.0, -12.0
         last = time.perf_counter()
         while viewer.is_running():
             now = time.perf_counter()
@@ -232,22 +307,61 @@ def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[flo
                         mujoco.mj_step(m, d)
             viewer.sync()
             shown += 1
-            if max_seconds is not None and now - t_start >= max_seconds:
-                if screenshot is None:
-                    break
-                # the viewer renders in its own thread; on a software GL its first frames
-                # can take seconds: keep playing until the screen shows the scene
-                image = _grab_screen()
-                if shows_a_scene(image) or now - t_start >= max_seconds + 60.0:
-                    from artic_sim.render.video import write_png
-
-                    write_png(Path(screenshot), image)
-                    break
+            if _time_is_up(now - t_start, max_seconds, screenshot):
+                break
             time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - now)))
     finally:
-        viewer.close()
-        # the viewer runs in a daemon thread: let it destroy its window and GL context
-        # before the interpreter exits (killing it mid-teardown crashes the process)
-        for thread in set(threading.enumerate()) - before:
-            thread.join(timeout=60.0)
+        _close_viewer(viewer, before)
+    return shown
+
+
+def show_frame(m, d, frame, scene=None) -> None:
+    """The hand-off of one live frame to the viewer: ``frame`` (``qpos`` (nq,), ``targets_m``
+    (6, 3) m or None; e.g. ``artic_sim.stream.live_view.LiveFrame``) into ``d`` (forward
+    kinematics of ``m``) and its targets into ``scene`` (the viewer's ``user_scn``)."""
+    import mujoco
+
+    q = np.asarray(frame.qpos, dtype=np.float64)
+    if q.shape != (m.nq,):
+        raise DataError(f"a live frame has {q.shape} joint positions, the model {m.nq}")
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    if scene is not None:
+        draw_targets(scene, frame.targets_m)
+
+
+def play_live(articulator, latest, *, max_seconds: Optional[float] = None,
+              screenshot: Optional[Path] = None, started=None) -> int:
+    """Open the viewer and show the newest frame of a live stream at every sync, until the
+    window is closed or the stream ends (with ``max_seconds``: until then instead).
+
+    ``latest``: the frames' buffer (``artic_sim.stream.live_view.LatestFrame``: ``take()``
+    the newest frame not yet shown or None, ``ended``); each is handed over by
+    :func:`show_frame` under the viewer's lock. ``max_seconds``, ``screenshot``: as
+    :func:`play`; ``started()`` is called once the window is open (the stream starts
+    then). Returns the number of frames shown."""
+    require_display()
+    m, d = _home_data(articulator)
+    shown = 0
+    t_start = time.perf_counter()
+    viewer, before = _open_viewer(m, d, articulator)
+    try:
+        if started is not None:
+            started()
+        while viewer.is_running():
+            now = time.perf_counter()
+            ended = latest.ended  # read before take(): no frame comes after it is set
+            frame = latest.take()
+            if frame is not None:
+                with viewer.lock():
+                    show_frame(m, d, frame, viewer.user_scn)
+                shown += 1
+            viewer.sync()
+            if max_seconds is None and ended and frame is None:
+                break
+            if _time_is_up(now - t_start, max_seconds, screenshot):
+                break
+            time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - now)))
+    finally:
+        _close_viewer(viewer, before)
     return shown

@@ -108,11 +108,11 @@ def microphone_blocks(n_block: int, seconds: Optional[float]) -> Iterator[np.nda
 
 
 def run_stream(session, blocks: Iterable[np.ndarray], n_frames: Optional[int] = None,
-               pace_s: Optional[float] = None, on_block=None) -> dict:
+               pace_s: Optional[float] = None, on_block=None, stop=None) -> dict:
     """Push every block into ``session`` and finish it; {name: (T, ...) array} of all
     frames. ``pace_s``: wait so that blocks are pushed no faster than one per pace_s
-    (a file played at real time). ``on_block(frames dict)`` after every block. Ctrl-C ends
-    the stream as its end would."""
+    (a file played at real time). ``on_block(frames dict)`` after every block. Ctrl-C, or
+    ``stop`` (a ``threading.Event``) set, ends the stream where it is as its end would."""
     parts: dict[str, list] = {}
 
     def keep(out: dict) -> None:
@@ -124,6 +124,9 @@ def run_stream(session, blocks: Iterable[np.ndarray], n_frames: Optional[int] = 
     t_next = time.perf_counter()
     try:
         for block in blocks:
+            if stop is not None and stop.is_set():
+                n_frames = None
+                break
             if pace_s:
                 t_next += pace_s
                 time.sleep(max(0.0, t_next - time.perf_counter()))
@@ -173,20 +176,30 @@ def write_outputs(out_dir: PathLike, frames: dict, report: dict, calibration=Non
     return Path(out_dir)
 
 
-def stream(blocks: Iterable[np.ndarray], out_dir: PathLike, model, *, articulator=None, calibration=None,
-           block_ms: float = 10.0, source: str = "", n_frames: Optional[int] = None,
-           pace: bool = False, on_block=None) -> dict:
-    """Run a session over ``blocks`` and write ``out_dir``; returns the report."""
+def run_session(blocks: Iterable[np.ndarray], model, *, articulator=None, calibration=None,
+                block_ms: float = 10.0, source: str = "", n_frames: Optional[int] = None,
+                pace: bool = False, on_block=None, stop=None) -> tuple[dict, dict]:
+    """(every frame {name: (T, ...)}, the report) of a session over ``blocks``; nothing
+    written. ``on_block``, ``stop``: as :func:`run_stream`."""
     from artic_sim.stream.session import StreamSession
 
     session = StreamSession(model, articulator, calibration, source)
     t0 = time.perf_counter()
     try:
-        frames = run_stream(session, blocks, n_frames, block_ms / 1000.0 if pace else None, on_block)
+        frames = run_stream(session, blocks, n_frames, block_ms / 1000.0 if pace else None,
+                            on_block, stop)
     except BaseException:
         session.close()
         raise
-    rep = report_of(session, frames, block_ms, source, time.perf_counter() - t0)
+    return frames, report_of(session, frames, block_ms, source, time.perf_counter() - t0)
+
+
+def stream(blocks: Iterable[np.ndarray], out_dir: PathLike, model, *, articulator=None, calibration=None,
+           block_ms: float = 10.0, source: str = "", n_frames: Optional[int] = None,
+           pace: bool = False, on_block=None, stop=None) -> dict:
+    """Run a session over ``blocks`` and write ``out_dir``; returns the report."""
+    frames, rep = run_session(blocks, model, articulator=articulator, calibration=calibration,
+                              block_ms=block_ms, source=source, n_frames=n_frames, pace=pace,
+                              on_block=on_block, stop=stop)
     write_outputs(out_dir, frames, rep, calibration)
     return rep
-
