@@ -146,6 +146,8 @@ def _primitive(buf: _Buffer, verts: np.ndarray, faces: np.ndarray, material: int
     corner with face normals (flat, as the renderer shades boxes and MJCF meshes)."""
     if smooth:
         normals = corner_angle_normals(verts, faces)
+        unused = np.linalg.norm(normals, axis=1) < 0.5  # on no triangle (a degenerate one
+        normals[unused] = (0.0, 1.0, 0.0)  # dropped): any unit normal, as glTF wants
         idx = faces
     else:
         tri = verts[faces]

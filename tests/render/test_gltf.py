@@ -4,6 +4,7 @@ and Blender open it (the last two pose it as the renderer does), the Khronos val
 finds no issue; the page embeds it with the audio and draws the model in headless Chromium."""
 
 import base64
+import importlib.util
 import re
 import shutil
 import subprocess
@@ -109,34 +110,45 @@ def _world_matrices(doc, binary, anim: int, frame: int) -> dict:
     return world
 
 
-def _gltf_triangles_model_m(doc, binary, anim: int, frame: int) -> dict:
-    """Part -> (vertices (V, 3), triangles (F, 3, 3)) in the model frame, m, evaluated by the
-    glTF rules: a mesh's vertices by its node's world matrix, a skinned one by
-    sum_k w_k (joint_k world @ inverse bind_k)."""
+def _gltf_meshes_model_m(doc, binary, anim: int, frame: int) -> list:
+    """[(mesh name, part, vertices (V, 3), triangles (F, 3) int)] of every primitive in the
+    model frame, m, evaluated by the glTF rules: a mesh's vertices by its node's world
+    matrix, a skinned one by sum_k w_k (joint_k world @ inverse bind_k) over every
+    JOINTS_n / WEIGHTS_n set."""
     world = _world_matrices(doc, binary, anim, frame)
-    out: dict = {}
+    out = []
     for i, node in enumerate(doc["nodes"]):
         if "mesh" not in node:
             continue
         mesh = doc["meshes"][node["mesh"]]
         for prim in mesh["primitives"]:
-            pos = _read(doc, binary, prim["attributes"]["POSITION"]).astype(np.float64)
+            attrs = prim["attributes"]
+            pos = _read(doc, binary, attrs["POSITION"]).astype(np.float64)
             if "skin" in node:
                 skin = doc["skins"][node["skin"]]
                 ibm = _read(doc, binary, skin["inverseBindMatrices"]).reshape(-1, 4, 4)
                 mats = np.stack([world[j] @ ibm[k].T for k, j in enumerate(skin["joints"])])
-                joints = _read(doc, binary, prim["attributes"]["JOINTS_0"]).astype(int)
-                weights = _read(doc, binary, prim["attributes"]["WEIGHTS_0"]).astype(np.float64)
                 homog = np.c_[pos, np.ones(len(pos))]
-                per = np.einsum("vkij,vj->vki", mats[joints], homog)[..., :3]
-                posed = np.einsum("vk,vki->vi", weights, per)
+                posed = np.zeros_like(pos)
+                for n in range(sum(1 for a in attrs if a.startswith("JOINTS_"))):
+                    joints = _read(doc, binary, attrs[f"JOINTS_{n}"]).astype(int)
+                    weights = _read(doc, binary, attrs[f"WEIGHTS_{n}"]).astype(np.float64)
+                    per = np.einsum("vkij,vj->vki", mats[joints], homog)[..., :3]
+                    posed += np.einsum("vk,vki->vi", weights, per)
             else:
                 posed = pos @ world[i][:3, :3].T + world[i][:3, 3]
-            model_m = posed @ MODEL_TO_GLTF  # glTF -> model frame
             idx = _read(doc, binary, prim["indices"]).reshape(-1, 3)
-            verts, tris = out.setdefault(mesh["extras"]["part"], ([], []))
-            verts.append(model_m)
-            tris.append(model_m[idx])
+            out.append((mesh["name"], mesh["extras"]["part"], posed @ MODEL_TO_GLTF, idx))
+    return out
+
+
+def _gltf_triangles_model_m(doc, binary, anim: int, frame: int) -> dict:
+    """Part -> (vertices (V, 3), triangles (F, 3, 3)) in the model frame, m."""
+    out: dict = {}
+    for _, part, verts, idx in _gltf_meshes_model_m(doc, binary, anim, frame):
+        vs, tris = out.setdefault(part, ([], []))
+        vs.append(verts)
+        tris.append(verts[idx])
     return {k: (np.vstack(v), np.vstack(t)) for k, (v, t) in out.items()}
 
 
@@ -252,6 +264,112 @@ def test_bad_input(meshes):
         animation_gltf(meshes, {"a": q}, targets_m=np.zeros((len(q) - 1, 6, 3)))
 
 
+# ---- the video's anatomy: VocalTractLab's surfaces (artic_sim.render.anatomy)
+needs_vtl = pytest.mark.skipif(importlib.util.find_spec("vocaltractlab_cython") is None,
+                               reason="needs vocaltractlab_cython")
+VTL_TOLERANCE_M = 1e-6  # float32 in the file (measured 1.6e-8 m over a 10-s export)
+
+
+@pytest.fixture(scope="module")
+def vtl(tmp_path_factory):
+    """(meshes, rows, doc, binary, summary): the bundled model's export with VocalTractLab's
+    meshes (derived into a fresh cache), built from the model as sim-animate does, and the
+    renderer's meshes of the same model to compare with."""
+    from artic_sim.articulator.model import ArticulatorModel
+
+    mp = pytest.MonkeyPatch()
+    mp.setenv("ARTIC_SIM_VTL_CACHE", str(tmp_path_factory.mktemp("vtl_cache")))
+    try:
+        art = ArticulatorModel.load()
+        meshes = ArticulatorMeshes(art, anatomy="vtl")
+        rows = {"physics": _trajectory(meshes), "analytic": _trajectory(meshes, 1.0)}
+        doc, binary, summary = animation_gltf(art, rows, fps=FPS, anatomy="vtl")
+        yield meshes, rows, doc, binary, summary
+    finally:
+        mp.undo()
+
+
+def _node_of_mesh(doc) -> dict:
+    return {doc["meshes"][n["mesh"]]["name"]: i for i, n in enumerate(doc["nodes"])
+            if "mesh" in n}
+
+
+@needs_vtl
+def test_vtl_export_has_the_videos_surfaces_frames_and_duration(vtl, tmp_path):
+    meshes, rows, doc, binary, summary = vtl
+    assert summary.anatomy == "vtl" and doc["asset"]["extras"]["anatomy"] == "vtl"
+    assert summary.frames == 46 and summary.duration_s == pytest.approx(N_SAMPLES / 200.0)
+    surfaces = {s.name: s for s in meshes.skinned}
+    assert {"tongue", "upper_lip", "lower_lip", "lower_cover_half", "face", "upper_teeth",
+            "lower_teeth", "tongue_section"} <= set(surfaces)
+    assert {g["name"] for g in doc["meshes"]} == set(surfaces) | {"coil"}
+    m, node_of = meshes.mj_model, _node_of_mesh(doc)
+    skinned = [s.name for s in meshes.skinned if len(s.body_ids) > 1]
+    assert [k["name"] for k in doc["skins"]] == skinned
+    for g in doc["meshes"]:
+        if g["name"] in surfaces:
+            s = surfaces[g["name"]]
+            assert (g["extras"]["part"], g["extras"]["views"]) == (s.part, s.views)
+    for k in doc["skins"]:  # the joints are the surface's bodies' nodes
+        names = [doc["nodes"][j]["name"].removesuffix("_bone") for j in k["joints"]]
+        assert names == [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+                         for b in surfaces[k["name"]].body_ids]
+    for s in meshes.skinned:  # one bone: a child node of that body's node, no skin
+        if len(s.body_ids) == 1:
+            parent = [i for i, n in enumerate(doc["nodes"])
+                      if node_of[s.name] in n.get("children", [])]
+            assert len(parent) == 1 and doc["nodes"][parent[0]]["name"].removesuffix(
+                "_bone") == mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(s.body_ids[0]))
+            assert "skin" not in doc["nodes"][node_of[s.name]]
+    for a in doc["animations"]:
+        times = _read(doc, binary, a["samplers"][0]["input"])
+        np.testing.assert_allclose(times, np.arange(46) / FPS, atol=1e-6)
+    path = tmp_path / "animation.glb"
+    path.write_bytes(glb_bytes(doc, binary))
+    import trimesh
+
+    scene = trimesh.load(str(path), force="scene")
+    assert set(surfaces) <= set(scene.geometry)
+    assert sum(len(g.faces) for n, g in scene.geometry.items() if n in surfaces) == \
+        sum(len(s.faces) for s in meshes.skinned)
+
+
+@needs_vtl
+@pytest.mark.parametrize("anim,frame", [(0, 0), (0, 17), (0, 45), (1, 30)])
+def test_vtl_vertices_equal_the_renderers(vtl, anim, frame):
+    """Every surface, vertex for vertex, where the renderer puts it (the vertices
+    ``Renderer.set_state`` uploads), within VTL_TOLERANCE_M."""
+    meshes, rows, doc, binary, _ = vtl
+    q = resample_qpos(meshes.mj_model, list(rows.values())[anim], 200.0, FPS)[frame]
+    want, _ = meshes.deformable_with_normals(meshes.kinematics(q), q)
+    want = {s.name: v for s, v in zip(meshes.skinned, want)}
+    got = {name: v for name, _, v, _ in _gltf_meshes_model_m(doc, binary, anim, frame)}
+    faces = {s.name: s.faces for s in meshes.skinned}
+    for name, v in want.items():
+        assert np.abs(got[name] - v).max() < VTL_TOLERANCE_M, name
+    for name, _, _, idx in _gltf_meshes_model_m(doc, binary, anim, frame):
+        if name in faces:
+            np.testing.assert_array_equal(idx, faces[name])
+
+
+@needs_vtl
+def test_vtl_soft_parts_deform_and_the_rigid_ones_do_not(vtl):
+    meshes, rows, doc, binary, _ = vtl
+    a = {n: v for n, _, v, _ in _gltf_meshes_model_m(doc, binary, 0, 0)}
+    b = {n: v for n, _, v, _ in _gltf_meshes_model_m(doc, binary, 0, 20)}
+    for name in ("tongue", "upper_lip", "lower_lip", "lower_cover_half", "face"):
+        rel_a, rel_b = a[name] - a[name].mean(0), b[name] - b[name].mean(0)
+        # not a rigid motion: the best rotation leaves millimetres
+        u, _, vt = np.linalg.svd(rel_a.T @ rel_b)
+        residual = np.abs(rel_a @ u @ vt - rel_b).max()
+        assert residual > 5e-4, name
+    for name in ("upper_teeth", "lower_teeth"):  # rigid: all pairwise distances kept
+        d_a = np.linalg.norm(a[name][:, None] - a[name][None], axis=2)
+        d_b = np.linalg.norm(b[name][:, None] - b[name][None], axis=2)
+        assert np.abs(d_a - d_b).max() < 2e-6
+    assert np.abs(a["lower_teeth"] - b["lower_teeth"]).max() > 1e-3  # the jaw moved
+
+
 def test_page_embeds_glb_and_audio(exported, tmp_path):
     _, doc, binary, _ = exported
     glb = glb_bytes(doc, binary)
@@ -312,6 +430,74 @@ def test_page_draws_the_model_in_chromium(exported, tmp_path):
     assert np.abs(first[60:].astype(int) - later[60:]).sum(axis=2).__gt__(30).sum() > 500
 
 
+def _skin_and_tongue_px(img: np.ndarray) -> tuple[int, int]:
+    """Pixels of the face's skin colour (face.SKIN_RGBA, shaded) and of the tongue's red."""
+    a = img[40:].astype(float)  # below the page's control bar
+    r, g, b = a[..., 0] + 1e-9, a[..., 1], a[..., 2]
+    skin = (r > 60) & (g / r > 0.68) & (g / r < 0.85) & (b / r > 0.55) & (b / r < 0.75)
+    tongue = (r > g + 80) & (r > b + 50)
+    return int(skin.sum()), int(tongue.sum())
+
+
+@needs_vtl
+@pytest.mark.slow
+@pytest.mark.skipif(_chromium() is None, reason="needs Chromium (Debian: apt-get install chromium)")
+def test_vtl_page_draws_the_cutaway_and_the_face_in_chromium(vtl, tmp_path):
+    """As the video: the cut-away side view shows the tongue and no face, the
+    three-quarter view the face's skin; in WebGL and in the 2-D canvas."""
+    _, _, doc, binary, _ = vtl
+    page = write_viewer(tmp_path / "viewer.html", glb_bytes(doc, binary), None, "test")
+    background = np.array([31, 33, 41])
+    for renderer in ("", "&renderer=2d"):
+        side = screenshot(page, tmp_path / "side.png", "#t=0.7" + renderer)
+        face = screenshot(page, tmp_path / "face.png", "#t=0.7&view=three_quarter" + renderer)
+        for img in (side, face):
+            drawn = np.abs(img[40:].astype(int) - background).sum(axis=2) > 30
+            assert 0.05 < drawn.mean() < 0.95, drawn.mean()
+        skin_side, tongue_side = _skin_and_tongue_px(side)
+        skin_face, _ = _skin_and_tongue_px(face)
+        assert tongue_side > 5000 and skin_side < 1000, (renderer, tongue_side, skin_side)
+        assert skin_face > 10000, (renderer, skin_face)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_chromium() is None, reason="needs Chromium (Debian: apt-get install chromium)")
+def test_without_vocaltractlab_the_export_has_the_models_shapes(tmp_path):
+    """The fallback path, in a fresh interpreter where vocaltractlab_cython cannot be found:
+    export_animation writes the model's own shapes with one note, and the page draws them."""
+    import sys
+
+    script = (
+        "import importlib.util, json, sys\n"
+        "real = importlib.util.find_spec\n"
+        "importlib.util.find_spec = lambda n, *a: None if n == 'vocaltractlab_cython' "
+        "else real(n, *a)\n"
+        "import numpy as np\n"
+        "from artic_sim.articulator.model import ArticulatorModel\n"
+        "from artic_sim.render.viewer_page import export_animation\n"
+        "art = ArticulatorModel.load()\n"
+        "q = np.tile(art.home_qpos, (100, 1))\n"
+        "q[:, art.qpos_index('jaw_open')] += np.linspace(0, 0.2, 100)\n"
+        "r = export_animation(sys.argv[1], art, {'physics': q}, 30.0)\n"
+        "print(json.dumps(r))\n")
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path)], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+
+    report = json.loads(proc.stdout)
+    notes = [ln for ln in proc.stderr.splitlines() if ln.startswith("note:")]
+    assert len(notes) == 1 and "vocaltractlab_cython is not installed" in notes[0]
+    assert report["anatomy"] == "shapes" and report["frames"] == 15
+    assert {"tongue", "jaw", "skull"} <= set(report["meshes"])
+    assert "face" not in report["meshes"]
+    doc, _ = read_glb((tmp_path / "animation.glb").read_bytes())
+    assert doc["asset"]["extras"]["anatomy"] == "shapes"
+    img = screenshot(tmp_path / "viewer.html", tmp_path / "s.png", "#t=0.4")
+    drawn = np.abs(img[40:].astype(int) - np.array([31, 33, 41])).sum(axis=2) > 30
+    assert 0.05 < drawn.mean() < 0.95 and _skin_and_tongue_px(img)[1] > 200
+
+
 @pytest.mark.slow
 def test_sim_animate_gltf_and_artic_render_export(tmp_path):
     """sim-animate --gltf writes both files into the run folder (the GLB's tongue at a frame
@@ -334,13 +520,14 @@ def test_sim_animate_gltf_and_artic_render_export(tmp_path):
     assert doc["asset"]["extras"]["duration_s"] == pytest.approx(report["duration_s"])
     page = (out / "viewer.html").read_text()
     assert base64.b64encode((out / "animation.glb").read_bytes()).decode() in page
-    meshes = ArticulatorMeshes(ArticulatorModel.load(None))
+    meshes = ArticulatorMeshes(ArticulatorModel.load(None), anatomy="auto")  # the video's
+    assert g["anatomy"] == meshes.anatomy == doc["asset"]["extras"]["anatomy"]
     qpos = np.load(out / "trajectories.npz")["qpos_physics"]
     frame = g["frames"] // 2
     q = resample_qpos(meshes.mj_model, qpos, 200.0, 30.0)[frame]
-    got = _gltf_triangles_model_m(doc, binary, 0, frame)
-    want = meshes.deformable_vertices_m(meshes.kinematics(q))[0]
-    np.testing.assert_allclose(got["tongue"][0], want, atol=2e-6)
+    got = {name: v for name, _, v, _ in _gltf_meshes_model_m(doc, binary, 0, frame)}
+    for s, want in zip(meshes.skinned, meshes.deformable_vertices_m(meshes.kinematics(q))):
+        np.testing.assert_allclose(got[s.name], want, atol=2e-6)
     for suffix in (".glb", ".html"):
         assert main(["render", str(out), "--out", str(tmp_path / f"again{suffix}"),
                      "--controls", "both"]) == 0
@@ -408,25 +595,34 @@ new GLTFLoader().parse(buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.byt
 """
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not _has_node_package("three"),
-                    reason="needs node and three.js (scripts/setup.sh: npm install three)")
-def test_threejs_plays_the_glb_as_the_renderer_poses_it(exported, meshes, tmp_path):
+def _threejs_poses(doc, binary, tmp_path, cases) -> dict:
+    """three.js's GLTFLoader and AnimationMixer on the GLB: the clip durations and, per
+    (animation, frame) case, every mesh's world vertices (glTF frame) and the skinned ones
+    by name."""
     import json
 
-    rows, doc, binary, summary = exported
     glb = tmp_path / "animation.glb"
     glb.write_bytes(glb_bytes(doc, binary))
     (tmp_path / "node_modules").symlink_to(_node_modules())
     script = tmp_path / "pose.mjs"
     script.write_text(_THREE_SCRIPT)
-    cases = [("physics", 0), ("physics", 17), ("physics", 45), ("analytic", 30)]
     run = subprocess.run(["node", str(script), str(glb)]
                          + [f"{a}@{j / FPS!r}" for a, j in cases],
                          capture_output=True, text=True, timeout=120, check=True)
-    out = json.loads(run.stdout)
+    return json.loads(run.stdout)
+
+
+THREEJS_CASES = [("physics", 0), ("physics", 17), ("physics", 45), ("analytic", 30)]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _has_node_package("three"),
+                    reason="needs node and three.js (scripts/setup.sh: npm install three)")
+def test_threejs_plays_the_glb_as_the_renderer_poses_it(exported, meshes, tmp_path):
+    rows, doc, binary, summary = exported
+    out = _threejs_poses(doc, binary, tmp_path, THREEJS_CASES)
     assert out["durations"] == pytest.approx({"physics": 45 / FPS, "analytic": 45 / FPS})
-    for (anim, j), pose in zip(cases, out["poses"]):
+    for (anim, j), pose in zip(THREEJS_CASES, out["poses"]):
         q = resample_qpos(meshes.mj_model, rows[anim], 200.0, FPS)[j]
         want = np.vstack(list(meshes.posed_vertices_m(q).values()))
         got = np.asarray(pose["all"]) @ MODEL_TO_GLTF  # glTF -> model frame
@@ -437,13 +633,34 @@ def test_threejs_plays_the_glb_as_the_renderer_poses_it(exported, meshes, tmp_pa
         np.testing.assert_allclose(tongue, want, atol=5e-6)
 
 
+@needs_vtl
 @pytest.mark.slow
-@pytest.mark.skipif(not _has_node_package("gltf-validator"),
-                    reason="needs node and gltf-validator (scripts/setup.sh: npm install)")
-def test_khronos_validator_finds_no_issue(exported, tmp_path):
+@pytest.mark.skipif(not _has_node_package("three"),
+                    reason="needs node and three.js (scripts/setup.sh: npm install three)")
+def test_threejs_plays_the_vtl_glb_as_the_renderer_poses_it(vtl, tmp_path):
+    """Every skinned surface (tongue, lips, mouth floor, face) vertex for vertex, and all
+    the meshes' vertices as a set, where the renderer puts them."""
+    meshes, rows, doc, binary, _ = vtl
+    out = _threejs_poses(doc, binary, tmp_path, THREEJS_CASES)
+    skinned = [s.name for s in meshes.skinned if len(s.body_ids) > 1]
+    for (anim, j), pose in zip(THREEJS_CASES, out["poses"]):
+        q = resample_qpos(meshes.mj_model, rows[anim], 200.0, FPS)[j]
+        want = dict(zip([s.name for s in meshes.skinned],
+                        meshes.deformable_vertices_m(meshes.kinematics(q))))
+        assert sorted(pose["skinned"]) == sorted(skinned)
+        for name in skinned:
+            got = np.asarray(pose["skinned"][name]) @ MODEL_TO_GLTF
+            np.testing.assert_allclose(got, want[name], atol=5e-6, err_msg=name)
+        every = np.vstack(list(want.values()))
+        got = np.asarray(pose["all"]) @ MODEL_TO_GLTF
+        assert cKDTree(every).query(got)[0].max() < 5e-6
+        assert cKDTree(got).query(every)[0].max() < 5e-6
+
+
+def _validate(doc, binary, tmp_path) -> dict:
+    """The Khronos glTF validator's issues of the GLB."""
     import json
 
-    _, doc, binary, _ = exported
     glb = tmp_path / "animation.glb"
     glb.write_bytes(glb_bytes(doc, binary))
     script = tmp_path / "validate.js"
@@ -455,7 +672,17 @@ def test_khronos_validator_finds_no_issue(exported, tmp_path):
         % json.dumps(str(_node_modules() / "gltf-validator")))
     run = subprocess.run(["node", str(script), str(glb)], capture_output=True, text=True,
                          timeout=120, check=True)
-    issues = json.loads(run.stdout)
+    return json.loads(run.stdout)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _has_node_package("gltf-validator"),
+                    reason="needs node and gltf-validator (scripts/setup.sh: npm install)")
+@pytest.mark.parametrize("which", ["shapes", pytest.param("vtl", marks=needs_vtl)])
+def test_khronos_validator_finds_no_issue(which, request, tmp_path):
+    export = request.getfixturevalue("exported" if which == "shapes" else "vtl")
+    doc, binary = export[-3], export[-2]
+    issues = _validate(doc, binary, tmp_path)
     assert (issues["numErrors"], issues["numWarnings"], issues["numInfos"]) == (0, 0, 0), \
         issues["messages"]
 
