@@ -8,14 +8,19 @@ run is a fresh ``sim-animate`` process started under ``nice -n 15`` by a small l
 that reports ``resource.getrusage(RUSAGE_CHILDREN)`` after it ends: the peak resident
 set of the largest process of the run (the main one, or the video worker, its rendering
 helper, ffmpeg). This script also samples the whole process tree's resident memory every
-0.2 s ("tree peak": every process of the run together). Runs:
+0.2 s ("tree peak": every process of the run together) and each process's own ("sampled
+peaks": MB, depth below the launcher (1: sim-animate, 2: its workers, 3: the video worker's
+helper and ffmpeg), command), to tell which process sets the peak. Runs:
 
     blocks, no video      --no-video                          target >= 5 x real time (10 min,
                                                               2 cores), peak <= 1 GB
     whole, no video       --no-video --block-seconds 0        the unchunked path (skipped above
                                                               ``--whole-max`` minutes: it needs
                                                               about 5 MB per second of speech)
-    blocks, video         --size 640x480                      target >= 1 x real time
+    blocks, video         --size 640x480 [--fps F]            target >= 1 x real time (at the
+                                                              default 30 fps; a lower
+                                                              ``--video-fps`` measures the
+                                                              memory of a long video cheaply)
     whole, video          --size 640x480 --block-seconds 0    (up to ``--whole-video-max``)
 
 The load average is printed before every run (the machine may be shared: the figures are
@@ -23,7 +28,7 @@ only comparable within one invocation).
 
     python3 benchmarks/bench_long.py [--minutes 1 10 60] [--video-minutes 1 10]
         [--whole-max 10] [--whole-video-max 1] [--work /tmp/artic_long] [--json FILE]
-        [--network DIR] [--articulator XML] [--block-seconds 30]
+        [--network DIR] [--articulator XML] [--block-seconds 30] [--video-fps 30]
 """
 
 from __future__ import annotations
@@ -75,8 +80,9 @@ def make_input(minutes: float, work: Path) -> Path:
     return path
 
 
-def _tree_rss_mb(root_pid: int) -> float:
-    """Resident memory (MB) of ``root_pid`` and all its descendants, from /proc."""
+def _tree_rss_mb(root_pid: int) -> dict:
+    """{pid: (resident MB, depth below ``root_pid``, the command's first words)} of
+    ``root_pid`` and all its descendants, from /proc."""
     children: dict = {}
     rss: dict = {}
     for d in os.listdir("/proc"):
@@ -89,12 +95,22 @@ def _tree_rss_mb(root_pid: int) -> float:
             rss[int(d)] = int(fields[21]) * os.sysconf("SC_PAGE_SIZE") / 2**20
         except (OSError, IndexError, ValueError):
             continue
-    total, todo = 0.0, [root_pid]
+    out, todo = {}, [(root_pid, 0)]
     while todo:
-        p = todo.pop()
-        total += rss.get(p, 0.0)
-        todo += children.get(p, [])
-    return total
+        p, depth = todo.pop()
+        if p in rss:
+            out[p] = (rss[p], depth, _command(p))
+        todo += [(c, depth + 1) for c in children.get(p, [])]
+    return out
+
+
+def _command(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            words = [w.decode(errors="replace") for w in fh.read().split(b"\0") if w]
+    except OSError:
+        return "?"
+    return " ".join(Path(words[0]).name if i == 0 else w for i, w in enumerate(words[:2]))
 
 
 def run_one(in_path: Path, out: Path, extra: list, args) -> dict:
@@ -109,11 +125,16 @@ def run_one(in_path: Path, out: Path, extra: list, args) -> dict:
     load = os.getloadavg()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     peak = [0.0]
+    each: dict = {}  # pid -> [peak MB, depth, command]: which process peaks where
     stop = threading.Event()
 
     def sample():
         while not stop.wait(0.2):
-            peak[0] = max(peak[0], _tree_rss_mb(proc.pid))
+            tree = _tree_rss_mb(proc.pid)
+            peak[0] = max(peak[0], sum(v[0] for v in tree.values()))
+            for pid, (mb, depth, cmd) in tree.items():
+                if mb > each.get(pid, [0.0])[0]:
+                    each[pid] = [mb, depth, cmd]
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -122,7 +143,9 @@ def run_one(in_path: Path, out: Path, extra: list, args) -> dict:
     sampler.join()
     line = [ln for ln in stdout.splitlines() if ln.startswith("LAUNCHER ")]
     fig = json.loads(line[-1][len("LAUNCHER "):]) if line else {"rc": proc.returncode}
-    fig.update(tree_peak_mb=peak[0], load=load, command=" ".join(cmd[3:]))
+    fig.update(tree_peak_mb=peak[0], load=load, command=" ".join(cmd[3:]),
+               process_peaks_mb=sorted(([round(v[0], 1), v[1], v[2]] for v in each.values()),
+                                       reverse=True)[:6])
     if fig.get("rc") != 0:
         fig["error"] = stderr.strip().splitlines()[-1:] if stderr.strip() else ["(no message)"]
         return fig
@@ -137,7 +160,8 @@ def _line(name: str, minutes: float, f: dict) -> str:
         return f"{name:<18}{minutes:>5g} min   FAILED: {f.get('error')}"
     return (f"{name:<18}{minutes:>5g} min  wall {f['wall_s']:8.1f} s  {f['rtf']:5.2f} x real time"
             f"  peak {f['max_rss_mb']:7.0f} MB (tree {f['tree_peak_mb']:6.0f} MB)"
-            f"  cpu {f['cpu_s']:7.1f} s  load {f['load'][0]:.2f}")
+            f"  cpu {f['cpu_s']:7.1f} s  load {f['load'][0]:.2f}\n{'':<18}  sampled peaks (MB, depth, "
+            f"process): {'; '.join(f'{mb:.0f} {d} {c}' for mb, d, c in f['process_peaks_mb'][:4])}")
 
 
 def main(argv=None) -> int:
@@ -152,21 +176,24 @@ def main(argv=None) -> int:
     p.add_argument("--network", default=None)
     p.add_argument("--articulator", default=None)
     p.add_argument("--block-seconds", type=float, default=30.0)
+    p.add_argument("--video-fps", type=float, default=None,
+                   help="the videos' frame rate (default: sim-animate's, 30)")
     args = p.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
     print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     print(f"cpus: {os.cpu_count()}")
     results = []
     block = ["--block-seconds", f"{args.block_seconds:g}"]
+    video = ["--size", "640x480"] + ([] if args.video_fps is None else ["--fps", f"{args.video_fps:g}"])
     for minutes in args.minutes:
         wav = make_input(minutes, args.work)
         plan = [("blocks, no video", ["--no-video", *block])]
         if minutes in args.video_minutes:
-            plan.append(("blocks, video", ["--size", "640x480", *block]))
+            plan.append(("blocks, video", [*video, *block]))
         if minutes <= args.whole_max:
             plan.append(("whole, no video", ["--no-video", "--block-seconds", "0"]))
         if minutes in args.video_minutes and minutes <= args.whole_video_max:
-            plan.append(("whole, video", ["--size", "640x480", "--block-seconds", "0"]))
+            plan.append(("whole, video", [*video, "--block-seconds", "0"]))
         figs = {}
         for name, extra in plan:
             out = args.work / f"out_{minutes:g}min_{name.replace(', ', '_').replace(' ', '')}"

@@ -1,8 +1,10 @@
-"""``artic view``: play a sim-animate run (or drag the muscles of the model) in MuJoCo's viewer."""
+"""``artic view``: play a sim-animate run (or drag the muscles of the model) in MuJoCo's viewer.
+Live speech drives the same viewer from ``artic stream ... --view``."""
 
 from __future__ import annotations
 
-HELP = "play a sim-animate run in the MuJoCo viewer, or drag the muscles (--articulator-only)"
+HELP = ("play a sim-animate run in the MuJoCo viewer, or drag the muscles (--articulator-only); "
+        "for live speech use artic stream ... --view")
 
 
 def add_arguments(parser) -> None:
