@@ -18,6 +18,7 @@ trajectories resampled to the video's frames:
                   (the midsagittal cutaway: VocalTractLab's one-sided halves, the tongue's
                   section, the markers), "full" (the face views: the two-sided surfaces, the
                   face) or "all"; the model's rigid shapes have none (the cutaway cuts them).
+    cameras       the video's views (cutaway, three-quarter, front) as perspective cameras.
     markers       the coil sites as small spheres on their bodies (as the video draws
                   them) and, when given, the coil targets as spheres with translation keys.
     flexes        not exported (no model of the project has one): their names are listed
@@ -408,6 +409,39 @@ def _body_nodes(meshes: ArticulatorMeshes, bodies: list, rigid: dict, surfaces: 
     return nodes, gl_meshes
 
 
+CAMERA_VIEWS = ("midsagittal", "three_quarter", "front")  # the video's views, as cameras
+
+
+def _camera_nodes(meshes: ArticulatorMeshes) -> tuple[list, list]:
+    """(nodes, cameras): the video's views (``artic_sim.render.scene.default_camera``, the
+    cutaway at the layout's aspect, the others square) as glTF perspective cameras, each
+    node's ``extras.target`` the point on its axis nearest the mouth (the centre a viewer
+    orbits about) and ``extras.cutaway`` whether the video cuts that view."""
+    from artic_sim.render.layout import CUTAWAY_WEIGHT
+    from artic_sim.render.scene import default_camera
+
+    posed = meshes.posed_vertices_m(meshes.home_qpos)
+    lips = posed.get("lips", np.vstack(list(posed.values())))
+    mouth = 0.5 * (lips.min(axis=0) + lips.max(axis=0))
+    nodes, cameras = [], []
+    for name in CAMERA_VIEWS:
+        aspect = CUTAWAY_WEIGHT if name == "midsagittal" else 1.0
+        cam = default_camera(name, meshes, aspect)
+        eye, forward = cam.pose[:3, 3], -cam.pose[:3, 2]
+        target = eye + max(float((mouth - eye) @ forward), 1e-3) * forward
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, (MODEL_TO_GLTF @ cam.pose[:3, :3]).ravel())
+        cameras.append({"name": name, "type": "perspective", "perspective": {
+            "yfov": float(cam.yfov_rad), "aspectRatio": float(aspect), "znear": 0.005,
+            "zfar": 10.0}})
+        nodes.append({"name": f"camera_{name}", "camera": len(cameras) - 1,
+                      "translation": [float(v) for v in MODEL_TO_GLTF @ eye],
+                      "rotation": [float(q[1]), float(q[2]), float(q[3]), float(q[0])],
+                      "extras": {"target": [float(v) for v in MODEL_TO_GLTF @ target],
+                                 "cutaway": bool(cam.cutaway)}})
+    return nodes, cameras
+
+
 def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
                    frame_rate_hz: float = FRAME_RATE_HZ, coil_sites=COIL_SITES,
                    targets_m: Optional[np.ndarray] = None, anatomy: str = "auto"
@@ -457,6 +491,9 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
         scene_nodes.append(len(nodes))
         nodes.append({"name": mesh["name"], "mesh": len(gl_meshes), "skin": i})
         gl_meshes.append(mesh)
+    camera_nodes, cameras = _camera_nodes(meshes)
+    scene_nodes += range(len(nodes), len(nodes) + len(camera_nodes))
+    nodes += camera_nodes
     home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
     anims = _animations(buf, meshes, frames, bodies, body_node, (home_t[0], home_r[0]), fps,
                         duration_s, tuple(tracks))
@@ -468,6 +505,7 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
                                 "not_exported": skipped}},
            "scene": 0, "scenes": [{"name": "articulator", "nodes": scene_nodes}],
            "nodes": nodes, "meshes": gl_meshes, "materials": materials.items, "skins": skins,
+           "cameras": cameras,
            "animations": anims, "accessors": buf.accessors, "bufferViews": buf.views,
            "buffers": [{"byteLength": len(buf.data)}]}
     if not skins:

@@ -313,8 +313,21 @@ class CanvasView {  // flat-shaded triangles sorted back to front, cut at the pl
   try { model = new Model(parseGlb(b64bytes(GLB_BASE64))); } catch (e) { status.textContent = "cannot read the animation: " + e.message; return; }
   model.pose(0, 0);
   const fit = model.bounds();
-  const cam = {yaw: -Math.PI / 2, pitch: 0, dist: 2.2 * fit.radius};  // from the speaker's right
+  // the views: the file's cameras (the video's) where it has them, orbiting about each
+  // camera's extras.target; else about the model's centre at these angles
   const views = {side: [-Math.PI / 2, 0, true], front: [0, 0, false], three_quarter: [-0.7, 0.14, false]};
+  const cameraOf = {side: "midsagittal", front: "front", three_quarter: "three_quarter"}, cams = {};
+  model.doc.nodes.forEach(n => { if (n.camera !== undefined && (n.extras || {}).target)
+    cams[model.doc.cameras[n.camera].name] = n; });
+  const cam = {};
+  function setView(key) { const n = cams[cameraOf[key]], v = views[key];
+    if (n) { const t = n.extras.target, o = n.translation.map((e, j) => e - t[j]), d = Math.hypot(...o);
+      Object.assign(cam, {target: t, dist: d, pitch: Math.asin(o[1] / d), yaw: Math.atan2(o[0], o[2]),
+                          fov: model.doc.cameras[n.camera].perspective.yfov});
+      $("cut").checked = !!n.extras.cutaway; }
+    else { Object.assign(cam, {target: fit.centre, dist: 2.2 * fit.radius, yaw: v[0], pitch: v[1], fov: 0.6});
+      $("cut").checked = v[2]; } }
+  setView("side");  // from the speaker's right
   let audio = null, playing = false, clock0 = 0, t0 = 0, anim = 0;
   if (AUDIO_BASE64) { audio = new Audio("data:audio/wav;base64," + AUDIO_BASE64); audio.preload = "auto";
     audio.addEventListener("ended", () => { playing = false; $("play").textContent = "Play"; }); }
@@ -330,9 +343,9 @@ class CanvasView {  // flat-shaded triangles sorted back to front, cut at the pl
   function frame() {
     let t = now(); if (!audio && playing && t >= duration()) { playing = false; t0 = duration(); t = t0; $("play").textContent = "Play"; }
     model.pose(anim, t);
-    const c = fit.centre, cp = Math.cos(cam.pitch);
+    const c = cam.target, cp = Math.cos(cam.pitch);
     const eye = [c[0] + cam.dist * cp * Math.sin(cam.yaw), c[1] + cam.dist * Math.sin(cam.pitch), c[2] + cam.dist * cp * Math.cos(cam.yaw)];
-    const vp = M4.mul(M4.perspective(0.6, canvas.width / canvas.height, 0.01 * fit.radius, 20 * fit.radius), M4.lookAt(eye, c, [0, 1, 0]));
+    const vp = M4.mul(M4.perspective(cam.fov, canvas.width / canvas.height, 0.01 * fit.radius, 20 * fit.radius), M4.lookAt(eye, c, [0, 1, 0]));
     view.draw(vp, eye, $("cut").checked, canvas.width, canvas.height);
     $("time").textContent = t.toFixed(2) + " / " + duration().toFixed(2) + " s";
     if (!$("slider").dragging) $("slider").value = duration() ? Math.round(1000 * t / duration()) : 0;
@@ -357,7 +370,7 @@ class CanvasView {  // flat-shaded triangles sorted back to front, cut at the pl
   $("anim").onchange = () => { anim = +$("anim").value; redraw(); };
   $("cut").onchange = redraw;
   for (const b of document.querySelectorAll("[data-view]")) b.onclick = () => {
-    const v = views[b.dataset.view]; cam.yaw = v[0]; cam.pitch = v[1]; $("cut").checked = v[2]; redraw(); };
+    setView(b.dataset.view); redraw(); };
   let drag = null;
   canvas.onpointerdown = e => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); };
   canvas.onpointermove = e => { if (!drag) return; cam.yaw -= 0.01 * (e.clientX - drag[0]);
@@ -366,7 +379,7 @@ class CanvasView {  // flat-shaded triangles sorted back to front, cut at the pl
   canvas.onwheel = e => { e.preventDefault(); cam.dist *= Math.exp(0.001 * e.deltaY); redraw(); };
   window.onresize = () => { resize(); redraw(); };
   // the address's #t=SECONDS&view=NAME&anim=LABEL: a moment and a view to link to
-  if (views[opts.get("view")]) { const v = views[opts.get("view")]; cam.yaw = v[0]; cam.pitch = v[1]; $("cut").checked = v[2]; }
+  if (views[opts.get("view")]) setView(opts.get("view"));
   const named = model.anims.findIndex(a => a.name === opts.get("anim"));
   if (named >= 0) { anim = named; $("anim").value = named; }
   if (opts.has("t")) { t0 = Math.max(0, +opts.get("t") || 0); if (audio) audio.currentTime = t0; }

@@ -200,6 +200,30 @@ def test_motion_is_in_the_file(exported):
     assert np.abs(a - b).max() > 1e-3 and np.abs(b - c).max() > 1e-3
 
 
+def test_cameras_are_the_videos_views(exported, meshes):
+    from artic_sim.render.layout import CUTAWAY_WEIGHT
+    from artic_sim.render.scene import default_camera
+
+    _, doc, binary, _ = exported
+    world = _world_matrices(doc, binary, 0, 0)
+    cams = {doc["cameras"][n["camera"]]["name"]: i for i, n in enumerate(doc["nodes"])
+            if "camera" in n}
+    assert set(cams) == {"midsagittal", "three_quarter", "front"}
+    for name, i in cams.items():
+        want = default_camera(name, meshes, CUTAWAY_WEIGHT if name == "midsagittal" else 1.0)
+        np.testing.assert_allclose(world[i][:3, :3], MODEL_TO_GLTF @ want.pose[:3, :3],
+                                   atol=1e-6)
+        np.testing.assert_allclose(world[i][:3, 3], MODEL_TO_GLTF @ want.pose[:3, 3], atol=1e-9)
+        assert doc["cameras"][doc["nodes"][i]["camera"]]["perspective"]["yfov"] == \
+            pytest.approx(want.yfov_rad)
+        extras = doc["nodes"][i]["extras"]
+        assert extras["cutaway"] == want.cutaway
+        # the orbit target lies ahead on the camera's axis
+        ahead = np.asarray(extras["target"]) - world[i][:3, 3]
+        assert np.linalg.norm(np.cross(ahead, -world[i][:3, 2])) < 1e-9
+        assert ahead @ -world[i][:3, 2] > 0
+
+
 def _marker_centres(doc, binary, anim, frame, prefix) -> np.ndarray:
     """Model-frame centres (n, 3) and scales (n,) of the marker nodes named ``prefix``_*."""
     world = _world_matrices(doc, binary, anim, frame)
