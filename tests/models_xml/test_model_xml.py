@@ -98,10 +98,33 @@ def test_rest_has_clearance_between_colliding_geoms(m):
     mujoco.mj_forward(m, d)
     lip_u, lip_l = m.geom("upper_lip").id, m.geom("lower_lip").id
     gap = mujoco.mj_geomDistance(m, d, lip_u, lip_l, 0.05, None)
-    assert 0.0 < gap < 0.003  # lips nearly closed at rest, not touching
+    assert 0.003 < gap < 0.006  # the speech rest: lips apart (README, "Lip closure"), not touching
     for g in ("tongue2", "tongue3", "tongue4"):
         for p in ("palate_vault", "palate_back", "palate_front"):
             assert mujoco.mj_geomDistance(m, d, m.geom(g).id, m.geom(p).id, 0.05, None) > 0.005
+
+
+def _lip_coil_separation_m(m, d):
+    ul, ll = d.site_xpos[m.site("UL").id], d.site_xpos[m.site("LL").id]
+    return float(np.hypot(*(ul - ll)[[0, 2]]))
+
+
+def test_lips_close_to_the_measured_coils_closure(m):
+    """The lip closers bring the lip coils as close as VocalTractLab's JD3 bilabial closure
+    (3.37 mm, README "Lip closure"; model 0.3.0's lips stopped them at 6.7-7.1 mm), with the
+    lips touching and barely pressed into each other."""
+    names = ("orbicularis_oris", "orbicularis_oris_superior", "orbicularis_oris_inferior")
+    ctrl = np.zeros(m.nu)
+    ctrl[[m.actuator(n).id for n in names]] = 1.0
+    ctrl[m.actuator("masseter").id] = 0.3
+    _, deepest, d = _run(m, np.repeat(ctrl[None], 100, axis=0))
+    gap = mujoco.mj_geomDistance(m, d, m.geom("upper_lip").id, m.geom("lower_lip").id, 0.05, None)
+    assert _lip_coil_separation_m(m, d) < 3.6e-3
+    assert -0.2e-3 < gap < 0.0 and deepest < 0.2e-3
+    d0 = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d0, m.key("home").id)
+    mujoco.mj_forward(m, d0)
+    assert _lip_coil_separation_m(m, d0) > 7.5e-3  # the rest coils (calibration) unchanged
 
 
 def test_one_second_of_seeded_random_controls_is_clean_and_deterministic(m):
