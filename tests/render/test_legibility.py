@@ -66,14 +66,10 @@ def test_every_pair_of_postures_differs_by_the_stated_pixels(drawn):
     diffs = pair_differences(measures)
     print(anatomy, measures, diffs)
     assert len(diffs) == 6
-    others = {k: v for k, v in diffs.items() if k != ("a", "m")}
-    assert min(others.values()) >= PAIR_MIN_PX[anatomy], (diffs, measures)
-    if anatomy == "vtl" and diffs[("a", "m")] < PAIR_MIN_PX[anatomy]:
-        # /m/ keeps /a/'s tongue, so only the lips tell them apart, and the fitted /m/ lips stay
-        # 1-2 mm apart (the model's lip coils cannot come as close as VTL's closure): a known
-        # defect of the model and fit, not of the drawing; the test fails again once it closes
-        pytest.xfail(f"/a/ vs /m/ differ by {diffs[('a', 'm')]} px: the fitted /m/ does not close the lips")
-    assert diffs[("a", "m")] >= PAIR_MIN_PX[anatomy], (diffs, measures)
+    # /a/-/m/ included: /m/ keeps /a/'s tongue, so only the lips tell them apart (model 0.4.0's
+    # lips close to the coils' closure distance; with 0.3.0's the pair was 4 px with
+    # VocalTractLab's anatomy, an xfail)
+    assert min(diffs.values()) >= PAIR_MIN_PX[anatomy], (diffs, measures)
 
 
 def test_lips_open_for_a_more_than_for_m_and_i_is_fronter_than_u(drawn):
