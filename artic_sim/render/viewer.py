@@ -266,6 +266,30 @@ def _home_data(articulator):
     return m, d
 
 
+def _sync_loop(m, d, articulator, step, *, max_seconds=None, screenshot=None,
+               key_callback=None, show_right_ui: bool = False, started=None) -> None:
+    """Open the viewer on ``m``, ``d`` and, about 60 times a second, call ``step(dt_s)``
+    under its lock, then sync, until the window is closed, ``step`` returns False or the
+    time is up (:func:`_time_is_up`); ``started()`` once the window is open."""
+    t_start = time.perf_counter()
+    viewer, before = _open_viewer(m, d, articulator, key_callback, show_right_ui)
+    try:
+        if started is not None:
+            started()
+        last = time.perf_counter()
+        while viewer.is_running():
+            now = time.perf_counter()
+            dt, last = now - last, now
+            with viewer.lock():
+                going = step(dt, viewer.user_scn)
+            viewer.sync()
+            if not going or _time_is_up(now - t_start, max_seconds, screenshot):
+                break
+            time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - now)))
+    finally:
+        _close_viewer(viewer, before)
+
+
 def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[float] = None,
          screenshot: Optional[Path] = None, speed: float = 1.0) -> int:
     """Open the viewer; play ``run`` (None: the model alone, simulated in real time).
@@ -283,36 +307,26 @@ def play(articulator, run: Optional[RunTrajectory], *, max_seconds: Optional[flo
         if run.qpos.shape[1] != m.nq:
             raise DataError(f"the trajectory has {run.qpos.shape[1]} joint positions, the model "
                             f"{m.nq}", run.source)
-    shown = 0
-    t_start = time.perf_counter()
+    shown = [0]
+
+    def step(dt: float, scene) -> bool:
+        if playback is not None:
+            k = playback.advance(dt)
+            d.qpos[:] = run.qpos[k]
+            mujoco.mj_forward(m, d)
+            draw_targets(scene, None if run.targets_m is None else run.targets_m[k])
+        else:
+            t_goal = d.time + dt
+            while d.time < t_goal:
+                mujoco.mj_step(m, d)
+        shown[0] += 1
+        return True
+
     # playing a run needs no panels; the model alone shows the Control panel's sliders
-    viewer, before = _open_viewer(m, d, articulator,
-                                  playback.key if playback is not None else None,
-                                  show_right_ui=playback is None)
-    try:
-        last = time.perf_counter()
-        while viewer.is_running():
-            now = time.perf_counter()
-            dt, last = now - last, now
-            with viewer.lock():
-                if playback is not None:
-                    k = playback.advance(dt)
-                    d.qpos[:] = run.qpos[k]
-                    mujoco.mj_forward(m, d)
-                    draw_targets(viewer.user_scn, None if run.targets_m is None
-                                 else run.targets_m[k])
-                else:
-                    t_goal = d.time + dt
-                    while d.time < t_goal:
-                        mujoco.mj_step(m, d)
-            viewer.sync()
-            shown += 1
-            if _time_is_up(now - t_start, max_seconds, screenshot):
-                break
-            time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - now)))
-    finally:
-        _close_viewer(viewer, before)
-    return shown
+    _sync_loop(m, d, articulator, step, max_seconds=max_seconds, screenshot=screenshot,
+               key_callback=playback.key if playback is not None else None,
+               show_right_ui=playback is None)
+    return shown[0]
 
 
 def show_frame(m, d, frame, scene=None) -> None:
@@ -342,26 +356,16 @@ def play_live(articulator, latest, *, max_seconds: Optional[float] = None,
     then). Returns the number of frames shown."""
     require_display()
     m, d = _home_data(articulator)
-    shown = 0
-    t_start = time.perf_counter()
-    viewer, before = _open_viewer(m, d, articulator)
-    try:
-        if started is not None:
-            started()
-        while viewer.is_running():
-            now = time.perf_counter()
-            ended = latest.ended  # read before take(): no frame comes after it is set
-            frame = latest.take()
-            if frame is not None:
-                with viewer.lock():
-                    show_frame(m, d, frame, viewer.user_scn)
-                shown += 1
-            viewer.sync()
-            if max_seconds is None and ended and frame is None:
-                break
-            if _time_is_up(now - t_start, max_seconds, screenshot):
-                break
-            time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - now)))
-    finally:
-        _close_viewer(viewer, before)
-    return shown
+    shown = [0]
+
+    def step(dt: float, scene) -> bool:
+        ended = latest.ended  # read before take(): no frame comes after it is set
+        frame = latest.take()
+        if frame is not None:
+            show_frame(m, d, frame, scene)
+            shown[0] += 1
+        return not (max_seconds is None and ended and frame is None)
+
+    _sync_loop(m, d, articulator, step, max_seconds=max_seconds, screenshot=screenshot,
+               started=started)
+    return shown[0]
