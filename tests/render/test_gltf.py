@@ -714,24 +714,46 @@ def test_khronos_validator_finds_no_issue(which, request, tmp_path):
 _BLENDER_SCRIPT = r"""
 import json, os, sys
 import bpy
-glb, out_path, frames = sys.argv[-3], sys.argv[-2], [int(f) for f in sys.argv[-1].split(",")]
+glb, out_path, frames, names = sys.argv[-4:]
+frames, names = [int(f) for f in frames.split(",")], names.split(",")
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
 scene.render.fps = 30  # the importer maps seconds to frames at the scene's rate
 bpy.ops.import_scene.gltf(filepath=glb)
-out = {"actions": sorted(a.name for a in bpy.data.actions), "tongue": {}}
+out = {"actions": sorted(a.name for a in bpy.data.actions), "objects": {}}
 for f in frames:
     scene.frame_set(f)
     graph = bpy.context.evaluated_depsgraph_get()
-    obj = bpy.data.objects["tongue"].evaluated_get(graph)
-    mesh, mw = obj.to_mesh(), obj.matrix_world
-    out["tongue"][str(f)] = [list(mw @ v.co) for v in mesh.vertices]
-    obj.to_mesh_clear()
+    for name in names:
+        obj = bpy.data.objects[name].evaluated_get(graph)
+        mesh, mw = obj.to_mesh(), obj.matrix_world
+        out["objects"].setdefault(name, {})[str(f)] = [list(mw @ v.co) for v in mesh.vertices]
+        obj.to_mesh_clear()
 with open(out_path, "w") as fh:
     json.dump(out, fh)
 sys.stdout.flush()
 os._exit(0)  # bpy as a module may crash in its own teardown
 """
+BLENDER_TO_GLTF = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # Blender (x, -Z, Y)
+
+
+def _blender_poses(doc, binary, tmp_path, frames, names) -> dict:
+    """Blender's glTF importer on the GLB: the action names and each named object's
+    evaluated world vertices (model frame) at the scene frames ``frames`` (30 fps)."""
+    import json
+
+    glb = tmp_path / "animation.glb"
+    glb.write_bytes(glb_bytes(doc, binary))
+    script, out = tmp_path / "blender_pose.py", tmp_path / "pose.json"
+    script.write_text(_BLENDER_SCRIPT)
+    subprocess.run(_blender_command() + [str(script), "--", str(glb), str(out),
+                                         ",".join(map(str, frames)), ",".join(names)],
+                   capture_output=True, timeout=300, check=True)
+    got = json.loads(out.read_text())
+    for per in got["objects"].values():
+        for f in list(per):
+            per[f] = np.asarray(per[f]) @ BLENDER_TO_GLTF @ MODEL_TO_GLTF
+    return got
 
 
 def _blender_command():
@@ -751,22 +773,31 @@ def _blender_command():
                     reason="needs Blender (the blender program, or ARTIC_BPY_PYTHON=a Python "
                            "with pip's bpy)")
 def test_blender_imports_the_glb_as_the_renderer_poses_it(exported, meshes, tmp_path):
-    import json
-
     rows, doc, binary, _ = exported
-    glb = tmp_path / "animation.glb"
-    glb.write_bytes(glb_bytes(doc, binary))
-    script, out = tmp_path / "blender_pose.py", tmp_path / "pose.json"
-    script.write_text(_BLENDER_SCRIPT)
     frames = (0, 17, 45)
-    subprocess.run(_blender_command() + [str(script), "--", str(glb), str(out),
-                                         ",".join(map(str, frames))],
-                   capture_output=True, timeout=300, check=True)
-    got = json.loads(out.read_text())
+    got = _blender_poses(doc, binary, tmp_path, frames, ["tongue"])
     assert "physics_jaw" in got["actions"]
-    blender_to_gltf = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # Blender (x, -Z, Y)
     q = resample_qpos(meshes.mj_model, rows["physics"], 200.0, FPS)
     for f in frames:
-        tongue = np.asarray(got["tongue"][str(f)]) @ blender_to_gltf @ MODEL_TO_GLTF
         want = meshes.deformable_vertices_m(meshes.kinematics(q[f]))[0]
-        np.testing.assert_allclose(tongue, want, atol=5e-6)
+        np.testing.assert_allclose(got["objects"]["tongue"][str(f)], want, atol=5e-6)
+
+
+@needs_vtl
+@pytest.mark.slow
+@pytest.mark.skipif(_blender_command() is None,
+                    reason="needs Blender (the blender program, or ARTIC_BPY_PYTHON=a Python "
+                           "with pip's bpy)")
+def test_blender_imports_the_vtl_glb_as_the_renderer_poses_it(vtl, tmp_path):
+    """Every surface, rigid and skinned, vertex for vertex (those on a triangle: Blender
+    drops the others)."""
+    meshes, rows, doc, binary, _ = vtl
+    frames = (0, 17, 45)
+    names = [s.name for s in meshes.skinned]
+    got = _blender_poses(doc, binary, tmp_path, frames, names)
+    q = resample_qpos(meshes.mj_model, rows["physics"], 200.0, FPS)
+    for f in frames:
+        want = meshes.deformable_vertices_m(meshes.kinematics(q[f]))
+        for s, v in zip(meshes.skinned, want):
+            np.testing.assert_allclose(got["objects"][s.name][str(f)], v[np.unique(s.faces)],
+                                       atol=5e-6, err_msg=s.name)
