@@ -36,8 +36,6 @@ per frame.
 
 from __future__ import annotations
 
-import json
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -47,7 +45,11 @@ import numpy as np
 
 from artic_sim.conventions import FRAME_RATE_HZ, VIDEO_FPS
 from artic_sim.errors import DataError
-from artic_sim.render.meshes import ArticulatorMeshes, mj_model_of
+from artic_sim.render.glb import (ARRAY_BUFFER as _ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER as
+                                  _ELEMENT_ARRAY_BUFFER, FLOAT as _FLOAT, UINT as _UINT,
+                                  USHORT as _USHORT, Buffer as _Buffer)
+from artic_sim.render.glb import glb_bytes, read_glb  # noqa: F401 (this module's API too)
+from artic_sim.render.meshes import ArticulatorMeshes
 from artic_sim.render.scene import (COIL_RGBA, MARKER_SUBDIVISIONS, PART_RGBA, TARGET_RGBA,
                                     corner_angle_normals, piece_rgba)
 
@@ -56,10 +58,6 @@ MODEL_TO_GLTF = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 _MODEL_TO_GLTF_QUAT_WXYZ = np.zeros(4)  # the same rotation, (w, x, y, z)
 mujoco.mju_mat2Quat(_MODEL_TO_GLTF_QUAT_WXYZ, MODEL_TO_GLTF.ravel())
 
-_FLOAT, _USHORT, _UINT = 5126, 5123, 5125
-_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
-_GLB_MAGIC, _JSON_CHUNK, _BIN_CHUNK = 0x46546C67, 0x4E4F534A, 0x004E4942
-_TYPES = {1: "SCALAR", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 COIL_SITES = ("UL", "LL", "LI", "T1", "T2", "T3")  # the renderer's default coil markers
 MARKER_RADIUS_FRACTION = 0.012  # of the model's largest extent, as the renderer's markers
 
@@ -76,38 +74,6 @@ class GlbSummary:
     n_bytes: int
     not_exported: tuple = ()  # surfaces left out (MuJoCo flexes)
     anatomy: str = "shapes"  # the meshes: "vtl" (VocalTractLab's) or "shapes" (the model's)
-
-
-class _Buffer:
-    """The binary chunk and the accessors / buffer views that index it."""
-
-    def __init__(self):
-        self.data = bytearray()
-        self.views: list = []
-        self.accessors: list = []
-
-    def add(self, array: np.ndarray, component: int, target: Optional[int] = None,
-            minmax: bool = False) -> int:
-        """Append ``array`` (count,) or (count, n) as one accessor; returns its index."""
-        dtype = {_FLOAT: "<f4", _USHORT: "<u2", _UINT: "<u4"}[component]
-        a = np.ascontiguousarray(array, dtype=dtype)
-        count = a.shape[0]
-        width = 1 if a.ndim == 1 else int(np.prod(a.shape[1:]))
-        while len(self.data) % 4:
-            self.data.append(0)
-        view = {"buffer": 0, "byteOffset": len(self.data), "byteLength": a.nbytes}
-        if target is not None:
-            view["target"] = target
-        self.data.extend(a.tobytes())
-        self.views.append(view)
-        acc = {"bufferView": len(self.views) - 1, "componentType": component, "count": count,
-               "type": _TYPES[width]}
-        if minmax:
-            flat = a.reshape(count, width).astype(np.float64)
-            acc["min"] = [float(v) for v in flat.min(axis=0)]
-            acc["max"] = [float(v) for v in flat.max(axis=0)]
-        self.accessors.append(acc)
-        return len(self.accessors) - 1
 
 
 def _quat_mul_wxyz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -514,36 +480,6 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
                          {g["name"]: g["extras"]["part"] for g in gl_meshes},
                          tuple(frames), 0, tuple(skipped), meshes.anatomy)
     return doc, bytes(buf.data), summary
-
-
-def glb_bytes(doc: dict, binary: bytes) -> bytes:
-    """A binary glTF (.glb): the 12-byte header, the JSON chunk (space-padded), the BIN chunk."""
-    js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
-    js += b" " * (-len(js) % 4)
-    binary = binary + b"\0" * (-len(binary) % 4)
-    total = 12 + 8 + len(js) + 8 + len(binary)
-    return (struct.pack("<III", _GLB_MAGIC, 2, total)
-            + struct.pack("<II", len(js), _JSON_CHUNK) + js
-            + struct.pack("<II", len(binary), _BIN_CHUNK) + binary)
-
-
-def read_glb(data: bytes) -> tuple[dict, bytes]:
-    """(JSON, BIN chunk) of a .glb's bytes; DataError if it is not a glTF 2.0 binary."""
-    if len(data) < 20:
-        raise DataError("not a glTF binary (too short)")
-    magic, version, total = struct.unpack_from("<III", data, 0)
-    if magic != _GLB_MAGIC or version != 2 or total != len(data):
-        raise DataError("not a glTF 2.0 binary (bad header)")
-    n_js, kind = struct.unpack_from("<II", data, 12)
-    if kind != _JSON_CHUNK:
-        raise DataError("not a glTF 2.0 binary (no JSON chunk)")
-    doc = json.loads(data[20:20 + n_js].decode("utf-8"))
-    binary = b""
-    if 20 + n_js + 8 <= len(data):
-        n_bin, kind = struct.unpack_from("<II", data, 20 + n_js)
-        if kind == _BIN_CHUNK:
-            binary = data[28 + n_js:28 + n_js + n_bin]
-    return doc, binary
 
 
 def write_animation_glb(path, model, qpos_rows: dict, fps: float = VIDEO_FPS,
