@@ -681,6 +681,56 @@ def test_threejs_plays_the_vtl_glb_as_the_renderer_poses_it(vtl, tmp_path):
         assert cKDTree(got).query(every)[0].max() < 5e-6
 
 
+_PLAYER_SCRIPT = r"""
+const fs = require('fs');
+const [,, player, file, ...requests] = process.argv;  // requests: ANIMATION_INDEX@SECONDS
+const {Model, parseGlb, M4} = new Function(fs.readFileSync(player, 'utf8') +
+  '; return {Model, parseGlb, M4};')();
+const model = new Model(parseGlb(new Uint8Array(fs.readFileSync(file))));
+const out = [];
+for (const req of requests) {
+  const [anim, time] = req.split('@').map(Number);
+  model.pose(anim, time);
+  const pose = {};
+  for (const p of model.prims) {
+    const name = model.doc.meshes[model.doc.nodes[p.node].mesh].name;
+    const m = model.modelMatrix(p), ps = model.positions(p), pts = [];
+    for (let i = 0; i < ps.length; i += 3) pts.push(M4.apply(m, [ps[i], ps[i + 1], ps[i + 2]], 1));
+    pose[name] = pts;
+  }
+  out.push(pose);
+}
+console.log(JSON.stringify(out));
+"""
+
+
+@needs_vtl
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs node")
+def test_the_pages_own_player_poses_the_vtl_glb_as_the_renderer(vtl, tmp_path):
+    """The page's player (its GLB parsing, track sampling and CPU skinning, run in node
+    without the page around it) puts every surface where the renderer does."""
+    import json
+
+    from artic_sim.render.viewer_page import _JS
+
+    meshes, rows, doc, binary, _ = vtl
+    (tmp_path / "player.js").write_text(_JS[:_JS.index("// ---- drawing")])
+    (tmp_path / "animation.glb").write_bytes(glb_bytes(doc, binary))
+    (tmp_path / "run.js").write_text(_PLAYER_SCRIPT)
+    cases = [(0, 0), (0, 17), (0, 45), (1, 30)]
+    run = subprocess.run(["node", str(tmp_path / "run.js"), str(tmp_path / "player.js"),
+                          str(tmp_path / "animation.glb")]
+                         + [f"{a}@{j / FPS!r}" for a, j in cases],
+                         capture_output=True, text=True, timeout=120, check=True)
+    for (anim, j), pose in zip(cases, json.loads(run.stdout)):
+        q = resample_qpos(meshes.mj_model, list(rows.values())[anim], 200.0, FPS)[j]
+        want = meshes.deformable_vertices_m(meshes.kinematics(q))
+        for s, v in zip(meshes.skinned, want):
+            got = np.asarray(pose[s.name]) @ MODEL_TO_GLTF
+            np.testing.assert_allclose(got, v, atol=5e-6, err_msg=s.name)
+
+
 def _validate(doc, binary, tmp_path) -> dict:
     """The Khronos glTF validator's issues of the GLB."""
     import json
