@@ -108,10 +108,24 @@
          and root (segments 1-3) alone (bunching one region while the other is still) -->
     <fixed name="transversus_anterior" class="tendon">
       <joint joint="tongue_stretch4" coef="-1"/> <joint joint="tongue_stretch5" coef="-1"/>
+      <joint joint="tongue_thick5" coef="-0.5"/>
     </fixed>
     <fixed name="transversus_posterior" class="tendon">
       <joint joint="tongue_stretch1" coef="-1"/> <joint joint="tongue_stretch2" coef="-1"/>
-      <joint joint="tongue_stretch3" coef="-1"/>
+      <joint joint="tongue_stretch3" coef="-1"/> <joint joint="tongue_thick3" coef="-0.5"/>
+    </fixed>
+    <!-- verticalis (0.5.0): its fibres run from the dorsum to the underside of the tongue, so
+         shortening thins the segment: each portion pulls its segment's dorsal thickness slide
+         down.  The regional transversus above thickens the same segment (coef 0.5: narrowing
+         the incompressible tongue both lengthens and thickens it).  Every tendon that holds a
+         thickness slide spans only that slide and joints above it in the chain (never a
+         sibling branch), so implicitfast keeps its velocity coupling (README, "Tongue
+         thickness"). -->
+    <fixed name="verticalis_anterior" class="tendon">
+      <joint joint="tongue_thick5" coef="1"/>
+    </fixed>
+    <fixed name="verticalis_posterior" class="tendon">
+      <joint joint="tongue_thick3" coef="1"/>
     </fixed>
     <!-- mylohyoid: the sling of the floor of the mouth under the tongue; shortening lifts
          the floor and with it the tongue body (root raising) -->

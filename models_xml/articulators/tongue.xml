@@ -3,7 +3,11 @@
      further segment: a slide along the previous segment (lengthens it) and a bend hinge at
      its proximal joint (positive bends the distal part towards the ventral side, i.e.
      curls down).  Each segment 15 g (total 90 g).  Local dorsal normal: +z of a segment's
-     direction rotated by -90 deg about y. -->
+     direction rotated by -90 deg about y.
+     0.5.0: segments 3 (T2) and 5 (T1) carry their capsule and coil on a child body
+     tongueN_dorsum on a slide along the segment's dorsal normal (tongue_thickN, +-3 mm:
+     the segment's thickness), 5 g of the segment's 15 g, with its own armature; thinned by
+     the verticalis, thickened by the regional transversus (tendons.xml). -->
 <mujoco>
   <body name="tongue0" childclass="tongue">
     <joint name="tongue_root_x" type="slide" axis="1 0 0" range="-0.015 0.015" stiffness="5000" damping="40" armature="0.02"/>
@@ -28,10 +32,14 @@
         <body name="tongue3">
           <joint name="tongue_stretch3" class="tongue_stretch" axis="0.9006 0 0.4347"/>
           <joint name="tongue_bend3" class="tongue_bend" stiffness="1.0" pos="-0.0391 0 0.0031" range="-0.8 0.8"/>
-          <inertial pos="-0.0336 0 0.0031" mass="0.015" diaginertia="2e-7 2e-7 2e-7"/>
-          <geom name="tongue3" type="capsule" size="0.006" fromto="-0.0391 0 0.0031 -0.0282 0 0.0031"/>
-          <site name="T2" class="coil" pos="-0.0316 0 0.0091"/>
+          <inertial pos="-0.0336 0 0.0031" mass="0.010" diaginertia="2e-7 2e-7 2e-7"/>
           <site name="ggm_insertion" class="attachment" pos="-0.0336 0 0.0000"/>
+          <body name="tongue3_dorsum">
+            <joint name="tongue_thick3" type="slide" axis="0 0 1" range="-0.003 0.003" stiffness="5000" damping="12" armature="0.005"/>
+            <inertial pos="-0.0336 0 0.0031" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
+            <geom name="tongue3" type="capsule" size="0.006" fromto="-0.0391 0 0.0031 -0.0282 0 0.0031"/>
+            <site name="T2" class="coil" pos="-0.0316 0 0.0091"/>
+          </body>
           <body name="tongue4">
             <joint name="tongue_stretch4" class="tongue_stretch" axis="1 0 0"/>
             <joint name="tongue_bend4" class="tongue_bend" stiffness="0.5" pos="-0.0282 0 0.0031" range="-0.8 0.8"/>
@@ -42,10 +50,14 @@
             <body name="tongue5">
               <joint name="tongue_stretch5" class="tongue_stretch" axis="0.9537 0 -0.3007"/>
               <joint name="tongue_bend5" class="tongue_bend" stiffness="0.3" pos="-0.0171 0 -0.0004" range="-0.8 0.8"/>
-              <inertial pos="-0.0134 0 -0.0037" mass="0.015" diaginertia="1e-7 1e-7 1e-7"/>
-              <geom name="tongue5" type="capsule" size="0.004" fromto="-0.0171 0 -0.0004 -0.0096 0 -0.0070"/>
-              <site name="T1" class="coil" pos="-0.0141 0 0.0023"/>
+              <inertial pos="-0.0134 0 -0.0037" mass="0.010" diaginertia="1e-7 1e-7 1e-7"/>
               <site name="tongue_tip" class="attachment" pos="-0.0068 0 -0.0095"/>
+              <body name="tongue5_dorsum">
+                <joint name="tongue_thick5" type="slide" axis="0.661 0 0.751" range="-0.003 0.003" stiffness="5000" damping="12" armature="0.005"/>
+                <inertial pos="-0.0134 0 -0.0037" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
+                <geom name="tongue5" type="capsule" size="0.004" fromto="-0.0171 0 -0.0004 -0.0096 0 -0.0070"/>
+                <site name="T1" class="coil" pos="-0.0141 0 0.0023"/>
+              </body>
             </body>
           </body>
         </body>

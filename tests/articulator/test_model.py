@@ -22,7 +22,7 @@ def test_load_default_names_and_rest(model):
     assert model.path == articulator_scene_path()
     assert [m.site(i).name for i in model.coil_site_ids] == list(COILS)
     assert model.muscle_names == tuple(m.actuator(i).name for i in range(m.nu))
-    assert model.n_muscles == 26 and model.nq == m.nq
+    assert model.n_muscles == 28 and model.nq == m.nq
     assert np.array_equal(model.home_qpos, m.key_qpos[m.key("home").id])
     assert model.qpos_index("jaw_open") == m.jnt_qposadr[m.joint("jaw_open").id]
     assert model.tendon_names[model.tendon_id("orbicularis_oris")] == "orbicularis_oris"

@@ -108,13 +108,17 @@ def _articulator():
 def test_articulator_known_optimum_is_recovered():
     """Targets made by the articulator model from known smooth activations are recovered.
 
-    The 26 muscles are redundant for the 12 coil coordinates: d coil / d a has rank <= 12,
+    The 28 muscles are redundant for the 12 coil coordinates: d coil / d a has rank <= 12,
     so activations are only identifiable in its row space. The test checks that (1) the coils
-    are recovered to 0.05 mm and the posture to 0.5 deg / 0.25 mm per joint (the posture is
-    only seen through the coils: the tongue root's height and advance trade against its bends
-    at the optimum, by ~0.1 mm with model 0.2.0's 20 muscles and 0.19 mm with 0.3.0's 26,
-    whose mylohyoid moves the root height alone; (3) shows the fitted posture is no worse
-    than the true one, so the tolerance is the model's, not the solver's), (2) the part of
+    are recovered to 0.05 mm and the posture: the jaw and lip joints to 0.5 deg / 0.25 mm
+    each, and every point of the model (sites, capsule ends) to 0.5 mm. The tongue's posture
+    is only seen through its three coils, and its joints trade against each other at the
+    optimum: the root's height and advance against the bends (the mylohyoid moves the root
+    height alone, since model 0.3.0), and, since 0.5.0, the tip's bend against its thickness
+    slide (both move T1 alone), which turns a fraction of a millimetre into degrees of a
+    short segment's bend; so the tongue is checked by where its points are rather than by
+    its joint angles ((3) shows the fitted posture is no worse than the true one, so the
+    tolerance is the model's, not the solver's), (2) the part of
     the activation error that the coils can see (the row space of d coil / d a, singular
     values > 1 mm per unit activation) is below 0.02, and (3) the fitted solution takes no
     higher objective than the true one would (effort + smoothness, same previous frame): it
@@ -144,8 +148,12 @@ def test_articulator_known_optimum_is_recovered():
     assert res.success.all() and res.residual_mm.max() < 0.05
     dq = np.abs(res.qpos - qpos)
     hinge = m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
-    assert np.degrees(dq[:, hinge]).max() < 0.5
-    assert (dq[:, ~hinge] * 1000).max() < 0.25
+    tongue = np.array([m.joint(j).name.startswith("tongue") for j in range(m.njnt)])
+    assert np.degrees(dq[:, hinge & ~tongue]).max() < 0.5
+    assert (dq[:, ~hinge & ~tongue] * 1000).max() < 0.25
+    moved = max(np.linalg.norm(_model_points_m(m, a) - _model_points_m(m, b), axis=1).max()
+                for a, b in zip(res.qpos, qpos))
+    assert moved * 1000 < 0.5
     for k in range(0, n, 8):
         _, fq, fa, _, jc = fitter.problem.terms(qpos[k], acts[k])[:5]
         jac = jc @ -np.linalg.solve(fq, fa)  # d coil (mm) / d a
@@ -163,6 +171,16 @@ def test_articulator_known_optimum_is_recovered():
 
 
 _KNOWN_CACHE: dict = {}
+
+
+def _model_points_m(m, qpos) -> np.ndarray:
+    """World positions (n, 3) m of every site and every capsule's two end points at ``qpos``."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(m, d)
+    caps = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE]
+    axis = np.array([d.geom_xmat[g].reshape(3, 3)[:, 2] * m.geom_size[g, 1] for g in caps])
+    return np.vstack([d.site_xpos, d.geom_xpos[caps] + axis, d.geom_xpos[caps] - axis])
 
 
 @pytest.mark.slow

@@ -47,7 +47,7 @@ def _run(m, ctrl_seq, substeps=5):
 @pytest.mark.parametrize("scene", sorted(MODEL_DIR.glob("scene*.xml")) + [MODEL_DIR / "articulators.xml"], ids=lambda p: p.name)
 def test_every_scene_compiles(scene):
     model = mujoco.MjModel.from_xml_path(str(scene))
-    assert model.nu == 26 and model.nq == model.nv == 19
+    assert model.nu == 28 and model.nq == model.nv == 21
 
 
 def test_names_and_element_types(m):
@@ -205,3 +205,32 @@ def test_muscle_roles(m):
     assert displacement("mylohyoid")["T3"][1] > 1e-3  # tongue body raised
     sga = displacement("styloglossus_anterior")
     assert sga["T1"][0] < -5e-3 and sga["T1"][0] < sga["T3"][0] - 1e-3  # blade back more than dorsum
+
+
+def test_tongue_thickness(m):
+    """0.5.0: each verticalis portion thins its own segment (the dorsal slide goes down, the
+    coil on it with it), the regional transversus thickens it; the thickness slides only ever
+    share a tendon with joints above them in the chain (README "Tongue thickness")."""
+    def thickness_mm(muscle):
+        ctrl = np.zeros((80, m.nu))
+        ctrl[:, m.actuator(muscle).id] = 1.0
+        _, _, d = _run(m, ctrl)
+        return [1e3 * d.qpos[m.joint(j).qposadr[0]] for j in ("tongue_thick3", "tongue_thick5")]
+
+    post, ant = thickness_mm("verticalis_posterior"), thickness_mm("verticalis_anterior")
+    assert post[0] < -1.0 and abs(post[1]) < 0.1  # segment 3 (T2) thinner, the tip's unchanged
+    assert ant[1] < -1.0 and abs(ant[0]) < 0.1
+    assert thickness_mm("transversus_posterior")[0] > 1.0 and thickness_mm("transversus_anterior")[1] > 1.0
+    for name in ("tongue_thick3", "tongue_thick5"):
+        j = m.joint(name)
+        above = set()
+        b = int(j.bodyid[0])
+        while b:
+            above.update(range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]))
+            b = int(m.body_parentid[b])
+        for t in range(m.ntendon):
+            adr, num = m.tendon_adr[t], m.tendon_num[t]
+            joints = {int(m.wrap_objid[k]) for k in range(adr, adr + num)
+                      if m.wrap_type[k] == mujoco.mjtWrap.mjWRAP_JOINT}
+            if j.id in joints:
+                assert joints <= above, (m.tendon(t).name, name)
