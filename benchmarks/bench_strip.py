@@ -4,7 +4,7 @@
 recording (``artic_sim.render.strip.speech_strip``) and draw the part of it every frame
 shows. This builds it for the strip box of a 640x480 video (the layout's, 640 x 96) and
 draws it at every ``--step`` seconds (default 1 s; every frame at 30 fps: 1/30), then
-prints the process's peak resident memory before and after and the times:
+prints the process's peak resident memory before and after and the times (wall and CPU):
 
     python3 benchmarks/bench_strip.py /tmp/artic_long/speech_10min.wav [--step 0.0333]
 
@@ -37,17 +37,17 @@ def main(argv=None) -> int:
     pw, ph = panel_layout((640, 480), 1, 2)
     box = frame_layout(2 * pw, ph, ("midsagittal", "three_quarter"), ("physics",), strip=True).strip
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     strip = speech_strip(args.audio, duration_s, box.w, box.h)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     n = int(duration_s / args.step) + 1
     for k in range(n):
         strip.at(k * args.step)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"{args.audio.name}: {duration_s:.0f} s, strip {box.w}x{box.h}: peak {before:.0f} MB "
-          f"before, {after:.0f} MB after; built in {t1 - t0:.1f} s, {n} strips drawn in "
-          f"{t2 - t1:.1f} s")
+          f"before, {after:.0f} MB after; built in {t1 - t0:.1f} s ({c1 - c0:.1f} s CPU), {n} "
+          f"strips drawn in {t2 - t1:.1f} s ({1000 * (c2 - c1) / n:.2f} ms CPU each)")
     return 0
 
 
