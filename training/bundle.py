@@ -316,6 +316,10 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
              f"seed {meta.get('seed', '?')}; utterances per split and script generator (as trained, validated and "
              f"tested): {json.dumps(extra_counts)}; speaking rate 0.7-1.4x (log-uniform, the corpus's rate range).",
              "Targets: every speaker's coils mapped to JD3's frame (`ema/`, the corpus's canonical map).", ""]
+    for info in (chosen_cfg.get("corpus") or {}).get("extra_train_corpora", []):
+        lines += [f"Also in training only (`extra_train_corpora`): every utterance of `{info.get('path')}` "
+                  f"(seed {info.get('seed', '?')}, {json.dumps(info.get('counts', {}))}; its command: "
+                  f"`{info.get('command', '?')}`).", ""]
     if speakers:
         lines += ["| speaker | split | sex | age (months) | F0 (Hz) | voice |", "|---|---|---|---|---|---|"]
         lines += [f"| {s['name']} | {s['split']} | {s.get('sex', '')} | {s.get('age_months', '') or 'adult (JD3)'} | "
@@ -362,12 +366,13 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
 def bundle_default(chosen: Path, keep_from: Path, corpus_dir: Path, out: Path, commands: str,
                    extra_reports: dict | None = None, comparison: str = "", weights_dtype: str = "float16",
                    alternatives: dict | None = None, partial: bool = False,
-                   previous_as: str | None = None) -> dict:
+                   previous_as: str | None = None, drop: tuple = ()) -> dict:
     """The multi-speaker default: ``chosen`` becomes OUT's model; from the bundle ``keep_from``
     (the previous default folder) every model of its ``alternatives/`` and ``baselines/``
     stays, and its default moves to ``alternatives/<previous_as>`` (given) or
     ``baselines/<kind>_jd3`` (a JD3-only default); ``alternatives`` (kind -> folder) adds more. Everything is evaluated on the chosen model's test speakers;
-    ``extra_reports`` (title -> artic evaluate report) are quoted in the card."""
+    ``extra_reports`` (title -> artic evaluate report) are quoted in the card; ``drop`` names
+    earlier models not to carry on (a superseded alternative, to keep the folder small)."""
     from artic_sim.inversion.predict import load_model, write_json_atomic
     from artic_sim.training.data import open_training_corpus
     from artic_sim.training.evaluation import UtteranceSet, evaluate, evaluation_names, plot_fig6
@@ -384,6 +389,9 @@ def bundle_default(chosen: Path, keep_from: Path, corpus_dir: Path, out: Path, c
         where.pop("dnn", None)
     for kind, p in (alternatives or {}).items():
         where[kind] = (Path(p), f"alternatives/{kind}")
+    for name in drop:
+        if name == "default" or where.pop(name, None) is None:
+            raise ArticError(f"--drop {name}: not a model of {keep_from}")
     out = Path(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
@@ -401,7 +409,10 @@ def bundle_default(chosen: Path, keep_from: Path, corpus_dir: Path, out: Path, c
         counts = {split: {} for split in used}
         for split, names in used.items():
             for u in names:
-                g = str(corpus.metadata(u).get("generator", "?")) if hasattr(corpus, "metadata") else "?"
+                if "/" in u:  # an extra training corpus's utterance: counted under that corpus
+                    g = u.split("/")[0]
+                else:
+                    g = str(corpus.metadata(u).get("generator", "?")) if hasattr(corpus, "metadata") else "?"
                 counts[split][g] = counts[split].get(g, 0) + 1
         sizes = {"default weights": (tmp / WEIGHTS).stat().st_size,
                  "whole folder": sum(f.stat().st_size for f in tmp.rglob("*") if f.is_file())}
@@ -439,6 +450,8 @@ def main_default(argv=None) -> int:
     ap.add_argument("--alternative", action="append", default=[], metavar="KIND=DIR")
     ap.add_argument("--previous-as", default=None, metavar="NAME",
                     help="keep the previous default as alternatives/NAME (default: baselines/<kind>_jd3)")
+    ap.add_argument("--drop", action="append", default=[], metavar="NAME",
+                    help="an earlier model of --keep-from not to carry on (repeatable)")
     ap.add_argument("--weights-dtype", default="float16", choices=WEIGHTS_DTYPES)
     ap.add_argument("--partial", action="store_true", help="a corpus without corpus.json (its complete utterances)")
     a = ap.parse_args(argv)
@@ -448,7 +461,7 @@ def main_default(argv=None) -> int:
         rep = bundle_default(Path(a.chosen), Path(a.keep_from), Path(a.corpus), Path(a.out),
                              Path(a.commands).read_text() if a.commands else "", extra,
                              Path(a.comparison).read_text() if a.comparison else "", a.weights_dtype, alts, a.partial,
-                             a.previous_as)
+                             a.previous_as, tuple(a.drop))
     except ArticError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

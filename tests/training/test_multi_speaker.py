@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from artic_sim.conventions import AUDIO_RATE_HZ, EMA_CHANNELS
-from artic_sim.errors import DataError
+from artic_sim.errors import ArticError, DataError
 from artic_sim.inversion.predict import load_model, read_input_features
 from artic_sim.io.audio import write_wav
 
@@ -236,11 +236,11 @@ def test_bundle_default_keeps_the_dnn_and_baselines(corpus, trained, tmp_path):
     prev = tmp_path / "prev"
     shutil.copytree(default_model_dir(), prev)
     rep = bundle_default(root / "net", prev, corpus, tmp_path / "default", "artic train --config X ...",
-                         comparison="| a | b |\n|---|---|\n| 1 | 2 |\n", previous_as="previous")
+                         comparison="| a | b |\n|---|---|\n| 1 | 2 |\n", previous_as="previous", drop=("linear",))
     out = tmp_path / "default"
     assert load_model(out).kind == "conv_bigru" and load_model(out).feature_spec.kind == "logmel"
     assert load_model(out / "alternatives" / "dnn").kind == "dnn"
-    kept = {p.name for p in (prev / "baselines").iterdir()}  # every earlier baseline stays
+    kept = {p.name for p in (prev / "baselines").iterdir()} - {"linear"}  # every earlier baseline not dropped stays
     assert {p.name for p in (out / "baselines").iterdir()} == kept
     assert {p.name for p in (out / "alternatives").iterdir()} == {p.name for p in (prev / "alternatives").iterdir()} | {"previous"}
     assert load_model(out / "alternatives" / "previous").kind == load_model(prev).kind
@@ -251,6 +251,9 @@ def test_bundle_default_keeps_the_dnn_and_baselines(corpus, trained, tmp_path):
                  "noise (p 0.5", "| t1 |", "artic train --config X", "| 1 | 2 |", "alternatives/dnn"):
         assert text in card, text
     assert bundled_model_dir("dnn") == default_model_dir() / "alternatives" / "dnn"
+    with pytest.raises(ArticError, match="absent"):
+        bundle_default(root / "net", prev, corpus, tmp_path / "d2", "", drop=("absent",))
+    assert not (tmp_path / "d2").exists()
 
 
 def test_output_affine_hook(tmp_path):
