@@ -363,8 +363,12 @@ def _remove_empty(folders: list) -> None:
             pass
 
 
+def _tmp_dir_of(out_dir: Path) -> Path:
+    return out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
+
+
 def _make_tmp_dir(out_dir: Path) -> Path:
-    tmp = out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
+    tmp = _tmp_dir_of(out_dir)
     if tmp.exists():
         shutil.rmtree(tmp)
     try:
@@ -407,21 +411,19 @@ def animate(in_path, out_dir, options: Optional[AnimateOptions] = None) -> Anima
         inversion_model = load_inversion(opt.model_dir)
         articulator = ArticulatorModel.load(opt.articulator_path)
     created = _make_parents(out_dir)
-    try:
+    run = None
+    try:  # from the temporary folder's creation on, any exit (error, Ctrl-C, SIGTERM) removes it
         tmp = _make_tmp_dir(out_dir)
-    except BaseException:
-        _remove_empty(created)
-        raise
-    from artic_sim.run.block_run import BlockRun
+        from artic_sim.run.block_run import BlockRun
 
-    run = BlockRun(in_path, tmp, opt, inversion_model, articulator, audio, reference, timer)
-    try:
+        run = BlockRun(in_path, tmp, opt, inversion_model, articulator, audio, reference, timer)
         report = run.execute()
         _finish_report(tmp, report, timer)
         _move_into_place(tmp, out_dir, opt.force)
     except BaseException:
-        run.cancel()  # the workers stop before tmp goes (the video job writes into it)
-        shutil.rmtree(tmp, ignore_errors=True)
+        if run is not None:
+            run.cancel()  # the workers stop before tmp goes (the video job writes into it)
+        shutil.rmtree(_tmp_dir_of(out_dir), ignore_errors=True)
         _remove_empty(created)
         raise
     report["wall_s"] = time.perf_counter() - wall0
