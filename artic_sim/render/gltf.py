@@ -348,14 +348,15 @@ def _site_bodies(m: mujoco.MjModel, coil_sites) -> set:
     return {int(m.site_bodyid[i]) for i in ids if i >= 0}
 
 
-def _body_nodes(meshes: ArticulatorMeshes, bodies: list, rigid: dict, surfaces: dict,
-                names_taken: set) -> tuple[list, list]:
-    """(nodes, glTF meshes): the root "articulator", one node per body at its home pose
-    carrying its rigid pieces' mesh (the model's shapes), and a child node per rigid
-    surface (VocalTractLab's). A body named like a surface is called NAME_bone."""
+def _body_nodes(meshes: ArticulatorMeshes, bodies: list, body_node: dict, home: tuple,
+                rigid: dict, surfaces: dict, names_taken: set) -> tuple[list, list]:
+    """(nodes, glTF meshes): the root "articulator", one node per body (``body_node``: its
+    node index) at its home pose (``home``: translations, rotations (1, B, ...) of
+    ``body_poses_gltf``) carrying its rigid pieces' mesh (the model's shapes), and a child
+    node per rigid surface (VocalTractLab's). A body named like a surface is called
+    NAME_bone."""
     m = meshes.mj_model
-    body_node = {b: 1 + i for i, b in enumerate(bodies)}
-    home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
+    home_t, home_r = home
     nodes = [{"name": "articulator", "children": [body_node[b] for b in bodies]}]
     gl_meshes = []
     for i, b in enumerate(bodies):
@@ -433,7 +434,8 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
     bodies = sorted(set(rigid) | set(surfaces) | _site_bodies(m, coil_sites)
                     | {int(b) for s in meshes.skinned for b in s.body_ids})
     body_node = {b: 1 + i for i, b in enumerate(bodies)}
-    nodes, gl_meshes = _body_nodes(meshes, bodies, rigid, surfaces,
+    home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
+    nodes, gl_meshes = _body_nodes(meshes, bodies, body_node, (home_t, home_r), rigid, surfaces,
                                    {s.name for s in meshes.skinned})
     coils = _coil_nodes(m, coil_sites, body_node, len(gl_meshes))
     if coils:
@@ -460,7 +462,6 @@ def animation_gltf(model, qpos_rows: dict, fps: float = VIDEO_FPS,
     camera_nodes, cameras = _camera_nodes(meshes)
     scene_nodes += range(len(nodes), len(nodes) + len(camera_nodes))
     nodes += camera_nodes
-    home_t, home_r = body_poses_gltf(meshes, meshes.home_qpos[None], bodies)
     anims = _animations(buf, meshes, frames, bodies, body_node, (home_t[0], home_r[0]), fps,
                         duration_s, tuple(tracks))
     skipped = [f.name for f in meshes.flexes]
