@@ -317,9 +317,9 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
              f"tested): {json.dumps(extra_counts)}; speaking rate 0.7-1.4x (log-uniform, the corpus's rate range).",
              "Targets: every speaker's coils mapped to JD3's frame (`ema/`, the corpus's canonical map).", ""]
     for info in (chosen_cfg.get("corpus") or {}).get("extra_train_corpora", []):
+        command = f"; its command: `{info['command']}`" if info.get("command") else ""
         lines += [f"Also in training only (`extra_train_corpora`): every utterance of `{info.get('path')}` "
-                  f"(seed {info.get('seed', '?')}, {json.dumps(info.get('counts', {}))}; its command: "
-                  f"`{info.get('command', '?')}`).", ""]
+                  f"(seed {info.get('seed', '?')}, {json.dumps(info.get('counts', {}))}{command}).", ""]
     if speakers:
         lines += ["| speaker | split | sex | age (months) | F0 (Hz) | voice |", "|---|---|---|---|---|---|"]
         lines += [f"| {s['name']} | {s['split']} | {s.get('sex', '')} | {s.get('age_months', '') or 'adult (JD3)'} | "

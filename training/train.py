@@ -488,32 +488,31 @@ def prepare(cfg: dict, corpus_dir, limit_valid: int | None = None, allow_partial
         if not n:
             raise DataError(f"split {split!r} has no utterances", corpus_dir)
     aug = cfg.get("augment")
-    train_utts = load_utterances(corpus, train_names, spec, aug if aug and aug.get("copies") else None,
-                                 int(cfg["seed"]), cfg.get("feature_cache"), log)
+    train_aug = aug if aug and aug.get("copies") else None
+    train_utts = load_utterances(corpus, train_names, spec, train_aug, int(cfg["seed"]), cfg.get("feature_cache"), log)
     valid_utts = load_utterances(corpus, valid_names, spec, None, 0, cfg.get("feature_cache"), log)
-    train_utts += _extra_train_utterances(cfg, spec, allow_partial, log)
+    train_utts += _extra_train_utterances(cfg, spec, train_aug, allow_partial, log)
     check_shapes(train_utts, spec.width)
     check_shapes(valid_utts, spec.width)
     return train_utts, valid_utts
 
 
-def _extra_train_utterances(cfg: dict, spec, allow_partial: bool, log=None) -> list[Utterance]:
+def _extra_train_utterances(cfg: dict, spec, train_aug: Optional[dict], allow_partial: bool,
+                            log=None) -> list[Utterance]:
     """Every utterance of each ``extra_train_corpora`` folder (all its splits), for training
     only: more data of a speaker the main corpus trains on (e.g. the reference speaker). Names
     get the folder's name as a prefix; each folder has its own feature cache and its own
-    augmentation draws (seed + 1000 k)."""
+    augmentation draws (``train_aug``, the training split's, at seed + 1000 k)."""
     from artic_sim.training.data import load_utterances, open_training_corpus
 
+    cache = cfg.get("feature_cache")
     out = []
     for k, folder in enumerate(cfg.get("extra_train_corpora") or []):
         corpus = open_training_corpus(folder, allow_partial)
         names = [n for split in ("train", "validation", "test") for n in corpus.utterances(split)]
         if not names:
             raise DataError("extra training corpus has no utterances", folder)
-        aug = cfg.get("augment")
-        cache = cfg.get("feature_cache")
-        utts = load_utterances(corpus, names, spec, aug if aug and aug.get("copies") else None,
-                               int(cfg["seed"]) + 1000 * (k + 1),
+        utts = load_utterances(corpus, names, spec, train_aug, int(cfg["seed"]) + 1000 * (k + 1),
                                None if cache is None else Path(cache) / f"extra_{k}_{Path(folder).name}", log)
         for u in utts:
             u.name = f"{Path(folder).name}/{u.name}"
