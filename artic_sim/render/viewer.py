@@ -205,13 +205,13 @@ def require_display() -> None:
 
 def _open_viewer(m, d, articulator, key_callback=None, show_right_ui: bool = False):
     """``mujoco.viewer.launch_passive`` on ``m``, ``d``, the camera on the coils; returns
-    (the viewer, the threads that ran before it) for :func:`_close_viewer`."""
+    (the viewer, the threads that ran before it) for :func:`_close_viewer`. Its callers
+    (:func:`play`, :func:`play_live`) have called :func:`require_display` before any work."""
     import threading
 
     import mujoco
     import mujoco.viewer
 
-    require_display()
     before = set(threading.enumerate())
     try:
         viewer = mujoco.viewer.launch_passive(m, d, key_callback=key_callback,
