@@ -22,7 +22,8 @@ import torch
 from artic_sim.conventions import FRAME_RATE_HZ
 from artic_sim.inversion.predict import load_model
 from artic_sim.resources import default_model_dir
-from artic_sim.training.networks import SEQUENCE_KINDS, torch_network
+from artic_sim.inversion.numpy_networks import is_sequence
+from artic_sim.training.networks import torch_network
 
 
 def _best_of(fn, repeats: int = 3) -> float:
@@ -57,7 +58,7 @@ def main() -> None:
         x = torch.from_numpy(m.network_inputs(feats))
         tn = torch_network(m)
         with torch.no_grad():
-            net_fn = (lambda: tn(x[None])) if m.kind in SEQUENCE_KINDS else (lambda: tn(x))
+            net_fn = (lambda: tn(x[None])) if is_sequence(m.config["architecture"]) else (lambda: tn(x))
             t_net = _best_of(net_fn)
         line = (f"{m.kind:>10} {str(d.relative_to(d.parents[2]) if len(d.parents) > 2 else d):<40} "
                 f"{a.seconds / t_plain:8.0f}x real time without MLPG")

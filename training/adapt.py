@@ -152,7 +152,10 @@ def finetune_model(model, train_recs: Sequence, valid_recs: Sequence, out_dir: P
 
     if not train_recs or not valid_recs:
         raise DataError("fine-tuning needs at least two adaptation utterances (one held out for validation)")
-    cfg = merge_config({"kind": model.kind, "seed": int(seed)})
+    from artic_sim.inversion.numpy_networks import base_kind
+
+    # an ensemble fine-tunes as one network of its members' kind (the same batches)
+    cfg = merge_config({"kind": base_kind(model.config["architecture"]), "seed": int(seed)})
     cfg["finetune"].update(FINETUNE, optimizer="adam", **(settings or {}))
     w = model.window_frames
     spec = getattr(model, "feature_spec", None)

@@ -292,6 +292,35 @@ def _speaker_table(per: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _arch_text(arch: dict) -> str:
+    """The architecture as JSON; an ensemble's members once each, with how many are alike."""
+    if arch["kind"] != "ensemble":
+        return json.dumps({k: v for k, v in arch.items() if k not in ("n_outputs",)})
+    kinds: list = []
+    for m in arch["members"]:
+        text = _arch_text(m)
+        if kinds and kinds[-1][0] == text:
+            kinds[-1][1] += 1
+        else:
+            kinds.append([text, 1])
+    return f"the mean of {len(arch['members'])} members: " + "; ".join(f"{n} x {t}" for t, n in kinds)
+
+
+def _ensemble_text(cfg: dict) -> list[str]:
+    """The card's lines on an ensemble's members (none for a single network)."""
+    ens = cfg.get("ensemble")
+    if not ens:
+        return []
+    rows = ", ".join(f"`{Path(m['path']).name}` (seed {m.get('seed')}, best epoch {m.get('best_epoch')}, validation "
+                     f"RMSE {m['validation_rmse_cm']:.4f} cm)" if m.get("validation_rmse_cm") is not None
+                     else f"`{Path(m['path']).name}` (seed {m.get('seed')})" for m in ens["members"])
+    return [f"An ensemble (`artic ensemble`): the mean of its members' outputs, trained with the same recipe and "
+            f"data from different seeds: {rows}. Its own validation RMSE "
+            f"{cfg['metrics']['validation']['mean_rmse_cm']:.4f} cm; MLPG "
+            f"{'on' if cfg['mlpg']['enabled'] else 'off'} (chosen on the ensemble's validation residuals). "
+            "The training lines below are its first member's; the time is all members'.", ""]
+
+
 def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands: str, extra: dict,
                      comparison: str, sizes: dict, weights_dtype: str, extra_counts: dict | None = None) -> str:
     from artic_sim.speech.spectral import FeatureSpec
@@ -304,7 +333,7 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
     meta = _corpus_meta(Path(corpus_dir))
     m = report["models"]["default"]
     lines = ["# Default inversion model (artic_sim/assets/default_model)", "",
-             f"**{arch['kind']}** ({json.dumps({k: v for k, v in arch.items() if k not in ('n_outputs',)})}) on "
+             f"**{arch['kind']}** ({_arch_text(arch)}) on "
              f"**{spec.describe()}**, trained on the multi-speaker VocalTractLab corpus with splits by speaker; "
              "chosen on the validation speakers among the candidates of the comparison below "
              "(test speakers and the held-out generator were never used for a choice).",
@@ -330,7 +359,7 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
               f"({t['validation_utterances']} utterances)." + (f" Left out of training: {json.dumps(tc.get('exclude'))}."
                                                               if tc.get("exclude") else ""),
               "", "## Augmentation", "", _aug_text(tc.get("augment")), "",
-              "## Training", "", "```", commands.strip(), "```", "",
+              "## Training", "", *_ensemble_text(chosen_cfg), "```", commands.strip(), "```", "",
               f"Adam lr {tc['finetune']['learning_rate']} (x{tc['finetune']['lr_decay']}/epoch), batch "
               f"{tc['finetune']['batch_size']} chunks of <= {tc['finetune']['chunk_frames']} frames, best epoch "
               f"{t.get('best_epoch')} of {len(t.get('history', []))} run, {t.get('seconds_total', t['seconds']) / 60:.1f} min "

@@ -23,6 +23,9 @@ Every network maps normalised acoustic input to normalised 36-dim targets
   inputs up to t + L and no further (with stride 2 the second frame of a step sees only its
   step's inputs: up to t + L - 1 for odd t + L) (the streaming model, ``artic_sim.stream``).
 - ``Linear`` (kind "linear"): the linear-regression baseline on the same windows.
+- ``Ensemble`` (kind "ensemble"): the mean of trained members' outputs, all of one kind
+  (built by ``artic_sim.training.ensemble`` from trained models, never trained as a whole
+  except by an adaptation fine-tune); it takes its members' input shapes.
 
 Shapes: MLP/Linear take (N, window_frames * D) -> (N, 36); BiGRU and ConvBiGRU take
 (B, T, D) -> (B, T, 36). D is the feature width (41 LSFs + gain, or the log-mel / MFCC
@@ -44,7 +47,8 @@ from artic_sim.io.atomic import atomic_file
 
 FRAME_KINDS = ("dnn", "ann", "linear")  # one output frame per context window
 SEQUENCE_KINDS = ("bigru", "conv_bigru", "tcn")
-KINDS = FRAME_KINDS + SEQUENCE_KINDS
+KINDS = FRAME_KINDS + SEQUENCE_KINDS  # the kinds `artic train` trains
+ENSEMBLE_KIND = "ensemble"
 
 
 class MLP(nn.Module):
@@ -236,6 +240,22 @@ class Linear(nn.Module):
         return self.output_layer(x)
 
 
+class Ensemble(nn.Module):
+    """The mean of the members' outputs; sequence members get the batch's ``lengths``."""
+
+    def __init__(self, members: list[nn.Module], sequence: bool):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+        self.sequence = bool(sequence)
+
+    def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        if self.sequence:
+            outs = [m(x, lengths) for m in self.members]
+        else:
+            outs = [m(x) for m in self.members]
+        return torch.stack(outs).mean(dim=0)
+
+
 def architecture(kind: str, window_frames: int, hidden: list[int] | None = None,
                  hidden_size: int = 128, num_layers: int = 2, n_features: int = N_FEATURES,
                  conv_channels: int = 128, conv_kernel: int = 5, conv_strides: list[int] | None = None,
@@ -278,6 +298,10 @@ def build_network(arch: dict) -> nn.Module:
     """Rebuild the (untrained) network described by an architecture dict."""
     kind = arch["kind"]
     n_in, n_out = int(arch["n_inputs"]), int(arch["n_outputs"])
+    if kind == ENSEMBLE_KIND:
+        from artic_sim.inversion.numpy_networks import is_sequence
+
+        return Ensemble([build_network(m) for m in arch["members"]], is_sequence(arch))
     if kind in ("dnn", "ann"):
         return MLP(n_in, [int(h) for h in arch["hidden"]], n_out)
     if kind == "bigru":

@@ -71,6 +71,7 @@ DEFAULTS: dict = {
     "exclude": None,               # {"generator": [...]}
     "feature_cache": None,
     "extra_train_corpora": [],     # folders whose every utterance is added to the training split
+    "init_from": None,             # a trained model folder: start from its weights and normalisation
     "conv_channels": 128, "conv_kernel": 5, "conv_strides": [1, 2],   # conv_bigru / tcn front end
     "tcn_dilations": [1, 2, 4, 8, 16, 1, 2, 4, 8, 16], "tcn_kernel": 3,
     "causal": False, "lookahead_frames": 0,   # tcn: left-padded convolutions, output delayed (streaming)
@@ -544,8 +545,12 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     spec = feature_spec(cfg)
     check_shapes(train_utts, spec.width)
     check_shapes(valid_utts, spec.width)
-    in_norm = fit_normaliser(np.concatenate([prepare_input(u.features, spec) for u in train_utts]))
-    out_norm = fit_normaliser(measured_targets_cm(train_utts))
+    start = _initial_model(cfg, spec)
+    if start is not None:  # a warm start keeps the inputs and outputs its weights were trained for
+        in_norm, out_norm = start.input_norm, start.output_norm
+    else:
+        in_norm = fit_normaliser(np.concatenate([prepare_input(u.features, spec) for u in train_utts]))
+        out_norm = fit_normaliser(measured_targets_cm(train_utts))
     window = int(cfg["window_frames"])
     train = frame_set(train_utts, in_norm, out_norm, window, spec).to(dev)
     valid = frame_set(valid_utts, in_norm, out_norm, window, spec).to(dev)
@@ -555,7 +560,12 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
                                  cfg.get("tcn_kernel", 3), bool(cfg.get("causal", False)),
                                  int(cfg.get("lookahead_frames") or 0))
     net = networks.build_network(arch)
-    if cfg["kind"] in ("dnn", "ann"):
+    if start is not None:
+        if start.config["architecture"] != arch:
+            raise ArticError(f"init_from {cfg['init_from']}: its architecture {start.config['architecture']} "
+                             f"is not this config's {arch}")
+        net.load_state_dict({k: torch.from_numpy(np.array(v, dtype=np.float32)) for k, v in start.state.items()})
+    elif cfg["kind"] in ("dnn", "ann"):
         networks.init_random(net, torch.Generator().manual_seed(int(cfg["seed"]) + 2), cfg.get("init", "xavier"))
     net = net.to(dev)
     dropped = (train.n_frames - train.n_measured, valid.n_frames - valid.n_measured)
@@ -613,6 +623,21 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     _log(f"wrote {out_dir}: validation RMSE {val_rmse:.4f} cm (with MLPG {mlpg_choice['validation_rmse_cm']['with']:.4f}, "
          f"MLPG {'on' if mlpg_choice['enabled'] else 'off'}), {train_seconds:.0f} s", log)
     return config
+
+
+def _initial_model(cfg: dict, spec):
+    """The model of ``init_from`` (None without one); ArticError unless it reads ``spec``."""
+    if not cfg.get("init_from"):
+        return None
+    from artic_sim.inversion.predict import load_model
+
+    start = load_model(cfg["init_from"])
+    if start.feature_spec != spec:
+        raise ArticError(f"init_from {cfg['init_from']}: it reads {start.feature_spec.describe()}, "
+                         f"this config {spec.describe()}")
+    if start.config.get("output_affine") is not None:
+        raise ArticError(f"init_from {cfg['init_from']}: an adapted model (output_affine); start from its base")
+    return start
 
 
 def norm_dict(norm) -> dict:

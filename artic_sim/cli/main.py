@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, str] = {
     "features": "features",
     "corpus": "corpus",
     "train": "train",
+    "ensemble": "ensemble",
     "invert": "invert",
     "evaluate": "evaluate",
     "calibrate": "calibrate",

@@ -11,6 +11,7 @@ cropped (:func:`predict_ema_blocks`); ``context_frames`` says how far the block 
 - bidirectional recurrent networks (bigru, conv_bigru) see the whole utterance: their
   state from a margin of ``RECURRENT_CONTEXT_FRAMES`` (2 s) on each side has forgotten
   where it started (documented tolerance, tests/run/test_long_input.py);
+- an ensemble: its widest member's context, on the grid of every member's stride;
 - MLPG (a banded least-squares smoother over the utterance) adds ``MLPG_CONTEXT_FRAMES``:
   its solution's dependence on a frame decays geometrically with the distance.
 
@@ -48,25 +49,35 @@ def receptive_field_frames(arch: dict) -> int:
     return radius + rate - 1
 
 
-def stride_frames(model) -> int:
-    """The reduced rate's step in frames (1 for networks without a strided front end)."""
-    arch = model.config["architecture"]
+def _arch_stride_frames(arch: dict) -> int:
+    if arch["kind"] == "ensemble":  # every member's grid: the least common multiple
+        return int(np.lcm.reduce([_arch_stride_frames(m) for m in arch["members"]]))
     if arch["kind"] in ("tcn", "conv_bigru"):
         return int(np.prod([int(s) for s in arch["conv_strides"]] or [1]))
     return 1
 
 
-def context_frames(model) -> int:
-    """Frames of input needed on each side of a block (see the module)."""
-    arch = model.config["architecture"]
+def _arch_context_frames(arch: dict) -> int:
     kind = arch["kind"]
+    if kind == "ensemble":  # the widest member
+        return max(_arch_context_frames(m) for m in arch["members"])
     if kind == "tcn":
-        ctx = receptive_field_frames(arch)
-    elif kind in ("bigru", "conv_bigru"):
-        ctx = RECURRENT_CONTEXT_FRAMES
-    else:
-        ctx = int(arch.get("window_frames", 1)) // 2
-    return ctx + (MLPG_CONTEXT_FRAMES if model.mlpg_enabled else 0)
+        return receptive_field_frames(arch)
+    if kind in ("bigru", "conv_bigru"):
+        return RECURRENT_CONTEXT_FRAMES
+    return int(arch.get("window_frames", 1)) // 2
+
+
+def stride_frames(model) -> int:
+    """The reduced rate's step in frames (1 for networks without a strided front end; for
+    an ensemble, the least common multiple of its members')."""
+    return _arch_stride_frames(model.config["architecture"])
+
+
+def context_frames(model) -> int:
+    """Frames of input needed on each side of a block (see the module; an ensemble needs
+    its widest member's)."""
+    return _arch_context_frames(model.config["architecture"]) + (MLPG_CONTEXT_FRAMES if model.mlpg_enabled else 0)
 
 
 def utterance_statistics(blocks: Iterable[np.ndarray],

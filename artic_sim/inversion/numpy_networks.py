@@ -17,6 +17,11 @@ from the same ``model.safetensors`` state (the torch ``state_dict`` names and sh
   A causal TCN (architecture ``causal``, ``lookahead_frames`` L) left-pads every convolution
   by d (k - 1) zeros and reads its input with L zero frames appended, output frame t being
   the core's frame t + L (``artic_sim.stream`` runs the same network frame by frame).
+- kind "ensemble" (``Ensemble``): members of one trained kind (architecture ``members``, each
+  a member's architecture dict) reading the same inputs; the output is the mean of the
+  members' normalised outputs. Their weights are stored under ``members.<i>.``
+  (``artic_sim.training.ensemble`` builds one from trained models with the same
+  normalisation, so the mean in normalised units is the mean in cm).
 
 Computed in float32 like torch (float64 would cost 3x per GRU step): the outputs agree
 with the torch forward to float32 rounding, ~1e-6 cm on the bundled models
@@ -33,6 +38,8 @@ import numpy as np
 FRAME_KINDS = ("dnn", "ann", "linear")  # one output frame per context window
 SEQUENCE_KINDS = ("bigru", "conv_bigru", "tcn")
 KINDS = FRAME_KINDS + SEQUENCE_KINDS  # equal to artic_sim.training.networks.KINDS (tested)
+ENSEMBLE_KIND = "ensemble"  # built from trained models, not trained itself
+LOADABLE_KINDS = KINDS + (ENSEMBLE_KIND,)
 DTYPE = np.float32  # as torch computes
 
 
@@ -44,10 +51,41 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
     return y
 
 
+def base_kind(arch: Mapping) -> str:
+    """The trained kind of a network: its own, or its members' for an ensemble
+    (ValueError for an empty ensemble, or one whose members differ in kind)."""
+    if arch["kind"] != ENSEMBLE_KIND:
+        return arch["kind"]
+    kinds = {m["kind"] for m in arch["members"]}
+    if len(kinds) != 1 or ENSEMBLE_KIND in kinds:
+        raise ValueError(f"an ensemble needs members of one trained kind, got {sorted(kinds) or 'none'}")
+    return kinds.pop()
+
+
+def is_sequence(arch: Mapping) -> bool:
+    """Whether the network reads a whole (T, n_inputs) sequence (else one frame per row)."""
+    return base_kind(arch) in SEQUENCE_KINDS
+
+
+def _ensemble_shapes(arch: Mapping) -> dict[str, tuple[int, ...]]:
+    """The members' state shapes under ``members.<i>.``, each member reading the ensemble's
+    inputs and giving its outputs."""
+    base_kind(arch)
+    shapes = {}
+    for i, member in enumerate(arch["members"]):
+        for key in ("window_frames", "n_features", "n_inputs", "n_outputs"):
+            if int(member[key]) != int(arch[key]):
+                raise ValueError(f"ensemble member {i} has {key} {member[key]}, the ensemble {arch[key]}")
+        shapes.update({f"members.{i}.{k}": v for k, v in state_shapes(member).items()})
+    return shapes
+
+
 def state_shapes(arch: Mapping) -> dict[str, tuple[int, ...]]:
     """The torch ``state_dict`` names and shapes of the network an architecture dict
     describes (``artic_sim.training.networks.architecture``); KeyError/ValueError if it is malformed."""
     kind = arch["kind"]
+    if kind == ENSEMBLE_KIND:
+        return _ensemble_shapes(arch)
     n_in, n_out = int(arch["n_inputs"]), int(arch["n_outputs"])
     if kind in ("dnn", "ann"):
         sizes = [n_in] + [int(h) for h in arch["hidden"]]
@@ -270,10 +308,32 @@ class NumpyTCN:
     __call__ = forward
 
 
+class NumpyEnsemble:
+    """The mean of its members' outputs (each a numpy network of this module).
+    ``forward(x) -> (T or N, n_outputs)``, as the members take x."""
+
+    def __init__(self, members: list):
+        self.members = list(members)
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        total = None
+        for member in self.members:
+            y = np.asarray(member(x), dtype=np.float64)
+            total = y if total is None else total + y
+        return total / len(self.members)
+
+    __call__ = forward
+
+
 def build_numpy_network(arch: Mapping, state: Mapping):
     """The numpy network of ``arch`` with the weights ``state`` (torch state_dict names,
     arrays of the shapes :func:`state_shapes` gives; checked by the caller)."""
     kind = arch["kind"]
+    if kind == ENSEMBLE_KIND:
+        return NumpyEnsemble([
+            build_numpy_network(member, {k[len(f"members.{i}."):]: v for k, v in state.items()
+                                         if k.startswith(f"members.{i}.")})
+            for i, member in enumerate(arch["members"])])
     if kind in ("dnn", "ann"):
         return NumpyMLP(state, len(arch["hidden"]))
     if kind == "linear":

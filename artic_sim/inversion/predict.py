@@ -112,9 +112,9 @@ class InversionModel:
     def predict_normalised(self, x: np.ndarray) -> np.ndarray:
         """Network inputs (T, window_frames * D) -> normalised outputs (T, 36), float64
         (numpy forward; frame networks in chunks of 4096 frames)."""
-        from artic_sim.inversion.numpy_networks import SEQUENCE_KINDS
+        from artic_sim.inversion.numpy_networks import is_sequence
 
-        if self.kind in SEQUENCE_KINDS:
+        if is_sequence(self.config["architecture"]):
             return self.forward_network(x)
         if len(x) == 0:
             return np.zeros((0, int(self.config["architecture"]["n_outputs"])))
@@ -204,7 +204,7 @@ def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
     from safetensors import SafetensorError
     from safetensors.numpy import load_file
 
-    from artic_sim.inversion.numpy_networks import KINDS, state_shapes
+    from artic_sim.inversion.numpy_networks import LOADABLE_KINDS, state_shapes
     from artic_sim.speech.spectral import FeatureSpec
 
     root = Path(default_model_dir() if model_dir is None else model_dir)
@@ -213,7 +213,7 @@ def load_model(model_dir: Optional[PathLike] = None) -> InversionModel:
     cfg_path, w_path = root / CONFIG_NAME, root / WEIGHTS_NAME
     config = _read_config(cfg_path)
     arch = config["architecture"]
-    if not isinstance(arch, dict) or arch.get("kind") not in KINDS:
+    if not isinstance(arch, dict) or arch.get("kind") not in LOADABLE_KINDS:
         raise ModelError(f"unknown architecture kind {arch.get('kind') if isinstance(arch, dict) else arch!r}", cfg_path)
     try:
         spec = FeatureSpec.from_dict(config.get("features"), cfg_path)

@@ -11,7 +11,7 @@ import torch
 
 from artic_sim.inversion.predict import load_model
 from artic_sim.training.networks import save_model
-from artic_sim.inversion.numpy_networks import KINDS, state_shapes
+from artic_sim.inversion.numpy_networks import KINDS, is_sequence, state_shapes
 from artic_sim.resources import examples_dir
 from artic_sim.training import networks
 
@@ -25,7 +25,7 @@ def _torch_targets_cm(model, features) -> np.ndarray:
     x = torch.from_numpy(model.network_inputs(features))
     with torch.no_grad():
         net = networks.torch_network(model)
-        y = net(x[None])[0] if model.kind in networks.SEQUENCE_KINDS else net(x)
+        y = net(x[None])[0] if is_sequence(model.config["architecture"]) else net(x)
     return np.asarray(model.output_norm.invert(y.numpy().astype(np.float64)))
 
 
@@ -127,3 +127,52 @@ def test_invert_command_imports_no_torch(tmp_path):
     ema = np.load(tmp_path / "ema.npy")
     ref = load_model().predict_ema_cm(feats)
     assert ema.shape == (80, 12) and np.allclose(ema, ref, atol=1e-6)
+
+
+def _tcn_ensemble(dilations_per_member, n_features=20, seed=0):
+    """An InversionModel of kind ensemble over random-initialised TCNs (identity normalisation)."""
+    from artic_sim.inversion.predict import InversionModel
+    from artic_sim.speech.windows import Normaliser
+
+    members = [networks.architecture("tcn", 1, n_features=n_features, conv_channels=6, conv_strides=[1, 2],
+                                     tcn_dilations=d) for d in dilations_per_member]
+    arch = {"kind": "ensemble", **{k: members[0][k] for k in ("window_frames", "n_features", "n_inputs", "n_outputs")},
+            "members": members}
+    torch.manual_seed(seed)
+    net = networks.build_network(arch)
+    state = {k: v.detach().numpy().copy() for k, v in net.state_dict().items()}
+    assert state_shapes(arch) == {k: v.shape for k, v in state.items()}
+    config = {"architecture": arch, "features": {"kind": "logmel", "n_bands": n_features}}
+    ident = Normaliser(np.zeros(n_features), np.full(n_features, 0.25))
+    out = Normaliser(np.zeros(36), np.full(36, 0.25))
+    return InversionModel(config, state, ident, out), net
+
+
+def test_ensemble_forward_is_the_mean_of_members_and_matches_torch():
+    from artic_sim.inversion.numpy_networks import build_numpy_network
+
+    model, net = _tcn_ensemble([[1, 2], [1, 4, 8]])
+    x = np.random.default_rng(3).standard_normal((157, 20)).astype(np.float32)
+    members = [build_numpy_network(m, {k.split(".", 2)[2]: v for k, v in model.state.items()
+                                       if k.startswith(f"members.{i}.")})
+               for i, m in enumerate(model.config["architecture"]["members"])]
+    np.testing.assert_allclose(model.predict_normalised(x), 0.5 * (members[0](x) + members[1](x)), atol=1e-6)
+    with torch.no_grad():
+        ref = net(torch.from_numpy(x)[None])[0].numpy()
+    np.testing.assert_allclose(model.predict_normalised(x), ref, atol=1e-5)
+    with pytest.raises(ValueError, match="one trained kind"):
+        state_shapes({**model.config["architecture"], "members": [model.config["architecture"]["members"][0],
+                                                                  networks.architecture("linear", 1, n_features=20)]})
+
+
+def test_ensemble_blocks_equal_the_whole_input():
+    """The long-input path reads the widest member's receptive field around each block."""
+    from artic_sim.inversion.chunked import context_frames, predict_ema_blocks, receptive_field_frames
+
+    model, _ = _tcn_ensemble([[1, 2], [1, 4, 16]])
+    members = model.config["architecture"]["members"]
+    assert context_frames(model) == max(receptive_field_frames(m) for m in members) > receptive_field_frames(members[0])
+    x = np.random.default_rng(4).standard_normal((1000, 20)).astype(np.float32)
+    whole = model.predict_ema_cm(x)
+    blocks = np.concatenate([e for _, e in predict_ema_blocks(model, lambda lo, hi: x[lo:hi], len(x), 173)])
+    np.testing.assert_allclose(blocks, whole, atol=1e-5)

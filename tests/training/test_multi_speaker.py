@@ -279,3 +279,71 @@ def test_output_affine_hook(tmp_path):
     with pytest.raises(ModelError, match="output_affine must be a"):
         load_model(tmp_path / "m")
     assert len(EMA_CHANNELS) == 12
+
+
+def _reinitialised_copy(src, dst, seed: int, **config_changes):
+    """A model folder with src's config (its normalisation, features, speakers) and freshly
+    initialised weights (torch seed ``seed``): another member, untrained."""
+    from artic_sim.training import networks
+
+    cfg = {**json.loads((src / "config.json").read_text()), **config_changes}
+    torch.manual_seed(seed)
+    networks.save_model(dst, networks.build_network(cfg["architecture"]), cfg)
+    return dst
+
+
+@pytest.mark.slow
+def test_ensemble_is_the_mean_of_its_members(corpus, trained, tmp_path, capsys):
+    """artic ensemble: one model folder whose numpy forward is the mean of the members' (and
+    equals its torch module), MLPG chosen on the validation speakers; members that read other
+    normalisation are refused with one line naming the member, and nothing is written."""
+    from artic_sim.cli.main import main
+    from artic_sim.training import networks
+
+    root, _ = trained
+    other = _reinitialised_copy(root / "net", tmp_path / "other", seed=1)
+    assert main(["ensemble", "--member", str(root / "net"), "--member", str(other), "--corpus", str(corpus),
+                 "--out", str(tmp_path / "ens")]) == 0
+    ens, a, b = load_model(tmp_path / "ens"), load_model(root / "net"), load_model(other)
+    assert ens.kind == "ensemble" and [m["kind"] for m in ens.config["architecture"]["members"]] == ["conv_bigru"] * 2
+    assert ens.config["ensemble"]["validation_utterances"] == 3
+    assert set(ens.config["mlpg"]["validation_rmse_cm"]) == {"with", "without"}
+    feats = read_input_features(corpus / "wav" / "u0000.wav", ens)
+    mean = 0.5 * (a.predict_targets_cm(feats) + b.predict_targets_cm(feats))
+    np.testing.assert_allclose(ens.predict_targets_cm(feats), mean, atol=1e-5)
+    with torch.no_grad():
+        y = networks.torch_network(ens)(torch.from_numpy(ens.network_inputs(feats))[None])[0].numpy()
+    np.testing.assert_allclose(ens.predict_targets_cm(feats), ens.output_norm.invert(y.astype(np.float64)), atol=1e-5)
+    # the ensemble's validation RMSE is measured, not copied: the untrained member makes it worse
+    assert ens.config["metrics"]["validation"]["mean_rmse_cm"] > a.config["metrics"]["validation"]["mean_rmse_cm"]
+
+    cfg = json.loads((other / "config.json").read_text())
+    cfg["output_norm"]["std"] = [2 * s for s in cfg["output_norm"]["std"]]
+    shifted = _reinitialised_copy(root / "net", tmp_path / "shifted", seed=2, output_norm=cfg["output_norm"])
+    capsys.readouterr()
+    assert main(["ensemble", "--member", str(root / "net"), "--member", str(shifted), "--corpus", str(corpus),
+                 "--out", str(tmp_path / "bad")]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "shifted" in err[0] and "output_norm differs" in err[0], err
+    assert not (tmp_path / "bad").exists()
+    assert main(["ensemble", "--member", str(root / "net"), "--corpus", str(corpus), "--out", str(tmp_path / "one")]) != 0
+    assert "at least two members" in capsys.readouterr().err and not (tmp_path / "one").exists()
+
+
+@pytest.mark.slow
+def test_init_from_starts_at_the_model_with_its_normalisation(corpus, trained, tmp_path):
+    """init_from: the network starts from the model's weights and keeps its normalisation (with
+    a zero learning rate nothing moves); another architecture is refused before training."""
+    from artic_sim.training.train import train
+
+    root, out = trained
+    cfg = {**CONV_CFG, "init_from": str(root / "net"), "speakers": {**SPLITS, "train": ["s1", "s2"]},
+           "finetune": {**CONV_CFG["finetune"], "epochs": 1, "learning_rate": 0.0}}
+    warm = train(cfg, corpus, tmp_path / "warm", device="cpu", log=lambda m: None)
+    assert warm["input_norm"] == out["input_norm"] and warm["output_norm"] == out["output_norm"]
+    feats = read_input_features(corpus / "wav" / "u0001.wav", load_model(root / "net"))
+    np.testing.assert_allclose(load_model(tmp_path / "warm").predict_targets_cm(feats),
+                               load_model(root / "net").predict_targets_cm(feats), atol=1e-6)
+    with pytest.raises(ArticError, match="init_from .* architecture"):
+        train({**cfg, "hidden_size": 8}, corpus, tmp_path / "other", device="cpu", log=lambda m: None)
+    assert not (tmp_path / "other" / "config.json").exists()
