@@ -20,6 +20,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--epochs", type=int, default=None, help="override the fine-tuning epochs")
     parser.add_argument("--max-seconds", type=float, default=None,
                         help="override the fine-tuning time budget (seconds of this run)")
+    parser.add_argument("--init-from", default=None, metavar="DIR",
+                        help="start from this trained model's weights and normalisation (overrides the config's init_from)")
     parser.add_argument("--exclude", action="append", default=[], metavar="KEY=VALUE",
                         help="leave out utterances whose corpus metadata has KEY=VALUE, e.g. generator=random "
                              "(repeatable; added to the config's exclude)")
@@ -40,6 +42,8 @@ def run(args) -> int:
         cfg["finetune"]["epochs"] = args.epochs
     if args.max_seconds is not None:
         cfg["finetune"]["max_seconds"] = args.max_seconds
+    if args.init_from is not None:
+        cfg["init_from"] = args.init_from
     if args.exclude:
         from artic_sim.cli.evaluate import _pairs
 
