@@ -311,14 +311,16 @@ def _ensemble_text(cfg: dict) -> list[str]:
     ens = cfg.get("ensemble")
     if not ens:
         return []
-    rows = ", ".join(f"`{Path(m['path']).name}` (seed {m.get('seed')}, best epoch {m.get('best_epoch')}, validation "
-                     f"RMSE {m['validation_rmse_cm']:.4f} cm)" if m.get("validation_rmse_cm") is not None
-                     else f"`{Path(m['path']).name}` (seed {m.get('seed')})" for m in ens["members"])
+    def member(m: dict) -> str:
+        start = (f"started from `{m['init_from']}` (seed {m.get('init_seed')}), " if m.get("init_from") else "")
+        score = (f", validation RMSE {m['validation_rmse_cm']:.4f} cm" if m.get("validation_rmse_cm") is not None else "")
+        return f"`{Path(m['path']).name}` ({start}seed {m.get('seed')}, best epoch {m.get('best_epoch')}{score})"
+
     return [f"An ensemble (`artic ensemble`): the mean of its members' outputs, trained with the same recipe and "
-            f"data from different seeds: {rows}. Its own validation RMSE "
+            f"data from different initial weights: {', '.join(member(m) for m in ens['members'])}. Its own validation RMSE "
             f"{cfg['metrics']['validation']['mean_rmse_cm']:.4f} cm; MLPG "
             f"{'on' if cfg['mlpg']['enabled'] else 'off'} (chosen on the ensemble's validation residuals). "
-            "The training lines below are its first member's; the time is all members'.", ""]
+            "The training lines below are its first member's; the time is all members' own runs (not those of the models they started from).", ""]
 
 
 def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands: str, extra: dict,
@@ -363,7 +365,9 @@ def multi_model_card(report: dict, chosen_cfg: dict, corpus_dir: Path, commands:
               f"Adam lr {tc['finetune']['learning_rate']} (x{tc['finetune']['lr_decay']}/epoch), batch "
               f"{tc['finetune']['batch_size']} chunks of <= {tc['finetune']['chunk_frames']} frames, best epoch "
               f"{t.get('best_epoch')} of {len(t.get('history', []))} run, {t.get('seconds_total', t['seconds']) / 60:.1f} min "
-              f"on {t['device']}; seed {chosen_cfg['seed']}.", ""]
+              f"on {t['device']}; seed {chosen_cfg['seed']}"
+              + (f"; started from `{tc['init_from']}` (`init_from`: its weights and normalisation)" if tc.get("init_from")
+                 else "") + ".", ""]
     if comparison:
         lines += ["## Feature / model comparison on the validation speakers", "", comparison.strip(), ""]
     lines += ["## Test speakers (never seen in training or for any choice)", "",

@@ -73,6 +73,25 @@ def _validation_frames(model, corpus_dir: PathLike, partial: bool):
     return frame_set(utts, model.input_norm, model.output_norm, model.window_frames, model.feature_spec), names
 
 
+def _member_info(path: Path, model) -> dict:
+    """What the ensemble's config records of a member: its folder, seed, best epoch and
+    validation RMSE, and for a warm start (``init_from``) the model it started from and
+    that model's seed (where its folder is still there to read)."""
+    import json
+
+    training = model.config.get("training", {})
+    info = {"path": str(path), "seed": model.config.get("seed"), "best_epoch": training.get("best_epoch"),
+            "validation_rmse_cm": model.config.get("metrics", {}).get("validation", {}).get("mean_rmse_cm")}
+    start = training.get("config", {}).get("init_from")
+    if start:
+        info["init_from"] = str(start)
+        try:
+            info["init_seed"] = json.loads((Path(start) / "config.json").read_text()).get("seed")
+        except (OSError, ValueError):
+            info["init_seed"] = None
+    return info
+
+
 def make_ensemble(member_dirs: Sequence[PathLike], out_dir: PathLike, corpus_dir: PathLike,
                   partial: bool = False, log: Optional[Callable[[str], None]] = None) -> dict:
     """Write the ensemble of the models in ``member_dirs`` to ``out_dir`` (a model folder),
@@ -104,10 +123,7 @@ def make_ensemble(member_dirs: Sequence[PathLike], out_dir: PathLike, corpus_dir
                                           for m in members))
     config.update(
         architecture=arch, mlpg=mlpg_choice,
-        ensemble={"members": [{"path": str(p), "seed": m.config.get("seed"),
-                               "best_epoch": m.config["training"].get("best_epoch"),
-                               "validation_rmse_cm": m.config.get("metrics", {}).get("validation", {}).get("mean_rmse_cm")}
-                              for p, m in zip(paths, members)],
+        ensemble={"members": [_member_info(p, m) for p, m in zip(paths, members)],
                   "validation_utterances": len(names), "corpus": str(corpus_dir)},
         metrics={"validation": {"mean_rmse_cm": val_rmse, "rmse_cm": dict(zip(EMA_CHANNELS, map(float, val_per))),
                                 "mean_rmse_cm_mlpg": mlpg_choice["validation_rmse_cm"]["with"]}})

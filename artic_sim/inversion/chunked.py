@@ -35,7 +35,10 @@ def receptive_field_frames(arch: dict) -> int:
     layers' half-kernels at their input rates, the dilated blocks' at the reduced rate, and
     the ``stride - 1`` output frames each reduced-rate step gives. A causal TCN (``causal``,
     output delayed by ``lookahead_frames`` L) reads a whole kernel span back and only L
-    frames ahead: the larger of the two, so one symmetric margin covers both."""
+    frames ahead: the larger of the two, so one symmetric margin covers both. An ensemble
+    of TCNs reads as far as its widest member."""
+    if arch["kind"] == "ensemble":
+        return max(receptive_field_frames(m) for m in arch["members"])
     k, strides = int(arch["conv_kernel"]), [int(s) for s in arch["conv_strides"]]
     span = (lambda kk: kk - 1) if arch.get("causal") else (lambda kk: kk // 2)
     radius, rate = 0, 1
