@@ -294,7 +294,9 @@ def _speaker_table(per: dict) -> str:
 
 def _arch_text(arch: dict) -> str:
     """The architecture as JSON; an ensemble's members once each, with how many are alike."""
-    if arch["kind"] != "ensemble":
+    from artic_sim.inversion.numpy_networks import ENSEMBLE_KIND
+
+    if arch["kind"] != ENSEMBLE_KIND:
         return json.dumps({k: v for k, v in arch.items() if k not in ("n_outputs",)})
     kinds: list = []
     for m in arch["members"]:

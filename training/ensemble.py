@@ -29,11 +29,6 @@ from artic_sim.errors import ArticError, PathLike
 NORM_RTOL = 1e-6
 
 
-def _norm_arrays(block: dict) -> list[np.ndarray]:
-    return [np.asarray(block.get(k, []), dtype=np.float64) for k in ("mean", "std")] + [
-        np.asarray(block.get("scale", 4.0), dtype=np.float64)]
-
-
 def check_members(members: Sequence, paths: Sequence[Path]) -> None:
     """ArticError naming the member unless every one reads member 0's features with its
     input and output normalisation, has its window, and none is itself an ensemble."""
@@ -53,8 +48,9 @@ def check_members(members: Sequence, paths: Sequence[Path]) -> None:
             raise ArticError(f"{p}: reads {m.feature_spec.describe()} x {m.window_frames} frames, member 0 "
                              f"{first.feature_spec.describe()} x {first.window_frames}")
         for key in ("input_norm", "output_norm"):
-            a, b = _norm_arrays(m.config[key]), _norm_arrays(first.config[key])
-            if any(x.shape != y.shape or not np.allclose(x, y, rtol=NORM_RTOL, atol=0.0) for x, y in zip(a, b)):
+            a, b = getattr(m, key), getattr(first, key)  # artic_sim.speech.windows.Normaliser
+            if any(np.shape(x) != np.shape(y) or not np.allclose(x, y, rtol=NORM_RTOL, atol=0.0)
+                   for x, y in ((a.mean, b.mean), (a.std, b.std), (a.scale, b.scale))):
                 raise ArticError(f"{p}: its {key} differs from member 0's (members must be trained on the "
                                  "same training utterances)")
 

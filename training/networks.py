@@ -42,13 +42,13 @@ from torch import nn
 
 from artic_sim.conventions import N_FEATURES, N_TARGET
 from artic_sim.errors import PathLike
+from artic_sim.inversion.numpy_networks import ENSEMBLE_KIND, is_sequence
 from artic_sim.inversion.predict import CONFIG_NAME, FORMAT, VERSION, WEIGHTS_NAME, write_json_atomic
 from artic_sim.io.atomic import atomic_file
 
 FRAME_KINDS = ("dnn", "ann", "linear")  # one output frame per context window
 SEQUENCE_KINDS = ("bigru", "conv_bigru", "tcn")
 KINDS = FRAME_KINDS + SEQUENCE_KINDS  # the kinds `artic train` trains
-ENSEMBLE_KIND = "ensemble"
 
 
 class MLP(nn.Module):
@@ -299,7 +299,6 @@ def build_network(arch: dict) -> nn.Module:
     kind = arch["kind"]
     n_in, n_out = int(arch["n_inputs"]), int(arch["n_outputs"])
     if kind == ENSEMBLE_KIND:
-        from artic_sim.inversion.numpy_networks import is_sequence
 
         return Ensemble([build_network(m) for m in arch["members"]], is_sequence(arch))
     if kind in ("dnn", "ann"):

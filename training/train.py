@@ -559,14 +559,15 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
                                  cfg.get("conv_kernel", 5), cfg.get("conv_strides"), cfg.get("tcn_dilations"),
                                  cfg.get("tcn_kernel", 3), bool(cfg.get("causal", False)),
                                  int(cfg.get("lookahead_frames") or 0))
-    net = networks.build_network(arch)
     if start is not None:
         if start.config["architecture"] != arch:
             raise ArticError(f"init_from {cfg['init_from']}: its architecture {start.config['architecture']} "
                              f"is not this config's {arch}")
-        net.load_state_dict({k: torch.from_numpy(np.array(v, dtype=np.float32)) for k, v in start.state.items()})
-    elif cfg["kind"] in ("dnn", "ann"):
-        networks.init_random(net, torch.Generator().manual_seed(int(cfg["seed"]) + 2), cfg.get("init", "xavier"))
+        net = networks.torch_network(start)
+    else:
+        net = networks.build_network(arch)
+        if cfg["kind"] in ("dnn", "ann"):
+            networks.init_random(net, torch.Generator().manual_seed(int(cfg["seed"]) + 2), cfg.get("init", "xavier"))
     net = net.to(dev)
     dropped = (train.n_frames - train.n_measured, valid.n_frames - valid.n_measured)
     _log(f"training {cfg['kind']} {arch} on {train.n_frames} frames ({len(train_utts)} utterances), "
@@ -579,7 +580,8 @@ def train_on(cfg: dict, train_utts: list[Utterance], valid_utts: list[Utterance]
     if cfg["kind"] == "linear":
         fit_linear(cfg, net, train, dev)
     else:
-        if cfg["kind"] == "dnn" and ctx.is_main:  # the other ranks get its weights from DDP
+        # the other ranks get its weights from DDP; a warm start is already past pre-training
+        if cfg["kind"] == "dnn" and ctx.is_main and start is None:
             rbms = pretrain(cfg, train, dev, ckpt, log)
             net.load_rbm_weights(rbms)
         result = finetune(cfg, net, train, valid, out_norm, dev, ckpt, log, ctx)

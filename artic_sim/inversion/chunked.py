@@ -26,6 +26,8 @@ from typing import Callable, Iterable, Iterator, Optional
 
 import numpy as np
 
+from artic_sim.inversion.numpy_networks import ENSEMBLE_KIND
+
 RECURRENT_CONTEXT_FRAMES = 400
 MLPG_CONTEXT_FRAMES = 200
 
@@ -37,7 +39,7 @@ def receptive_field_frames(arch: dict) -> int:
     output delayed by ``lookahead_frames`` L) reads a whole kernel span back and only L
     frames ahead: the larger of the two, so one symmetric margin covers both. An ensemble
     of TCNs reads as far as its widest member."""
-    if arch["kind"] == "ensemble":
+    if arch["kind"] == ENSEMBLE_KIND:
         return max(receptive_field_frames(m) for m in arch["members"])
     k, strides = int(arch["conv_kernel"]), [int(s) for s in arch["conv_strides"]]
     span = (lambda kk: kk - 1) if arch.get("causal") else (lambda kk: kk // 2)
@@ -53,7 +55,7 @@ def receptive_field_frames(arch: dict) -> int:
 
 
 def _arch_stride_frames(arch: dict) -> int:
-    if arch["kind"] == "ensemble":  # every member's grid: the least common multiple
+    if arch["kind"] == ENSEMBLE_KIND:  # every member's grid: the least common multiple
         return int(np.lcm.reduce([_arch_stride_frames(m) for m in arch["members"]]))
     if arch["kind"] in ("tcn", "conv_bigru"):
         return int(np.prod([int(s) for s in arch["conv_strides"]] or [1]))
@@ -62,7 +64,7 @@ def _arch_stride_frames(arch: dict) -> int:
 
 def _arch_context_frames(arch: dict) -> int:
     kind = arch["kind"]
-    if kind == "ensemble":  # the widest member
+    if kind == ENSEMBLE_KIND:  # the widest member
         return max(_arch_context_frames(m) for m in arch["members"])
     if kind == "tcn":
         return receptive_field_frames(arch)

@@ -70,6 +70,21 @@ def test_seeded_training_is_deterministic(data, tmp_path):
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_dnn_warm_start_skips_pretraining(data, tmp_path):
+    """init_from a DNN: the fine-tune starts from its weights (DBN pre-training would replace
+    them), so with a zero learning rate the model is unchanged and no RBM epoch runs."""
+    train, valid = data
+    cfg = {**TINY, "kind": "dnn", "pretrain": {**TINY["pretrain"], "grbm_epochs": 2, "rbm_epochs": 1},
+           "finetune": {**TINY["finetune"], "epochs": 2}}
+    train_on(cfg, train, valid, tmp_path / "a", device="cpu", log=_quiet)
+    logged = []
+    warm = {**cfg, "init_from": str(tmp_path / "a"), "finetune": {**cfg["finetune"], "epochs": 1, "learning_rate": 0.0}}
+    train_on(warm, train, valid, tmp_path / "b", device="cpu", log=logged.append)
+    a, b = load_file(tmp_path / "a" / "model.safetensors"), load_file(tmp_path / "b" / "model.safetensors")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    assert not any("rbm" in m.lower() for m in logged), logged
+
+
 def test_resume_equals_uninterrupted_run(data, tmp_path):
     train, valid = data
     base = {**TINY, "kind": "dnn", "pretrain": {**TINY["pretrain"], "grbm_epochs": 2, "rbm_epochs": 1}}
