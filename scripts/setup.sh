@@ -47,6 +47,10 @@ if command -v apt-get >/dev/null 2>&1; then
   apt_install libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 libglfw3 xvfb
   # headless Chromium, for the test that opens the exported viewer page (test_gltf.py)
   apt_install chromium || echo "note: no Debian chromium; the viewer page's browser test skips"
+  # festival's diphone voices of real speakers, for the training corpus's recorded-voice renditions
+  # (recipes/voices, artic_sim.corpora.diphone_voices) and their tests
+  apt_install festival festvox-kallpc16k festvox-kdlpc16k festvox-itapc16k festvox-italp16k \
+    festvox-czech-machac festvox-czech-dita || echo "note: no Debian festival voices; the diphone-voice tests skip"
   # Debian splits venv/ensurepip out of python3: needed only when the venv is made from it.
   if [ -z "${VIRTUAL_ENV:-}" ] && ! "$PY" -c "import ensurepip, venv" >/dev/null 2>&1; then
     ver=$("$PY" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')

@@ -1,0 +1,139 @@
+"""A multi-speaker VocalTractLab corpus with recorded-voice renditions of its utterances.
+
+:func:`write_voices_view` makes a sibling folder holding the corpus's own utterances (linked)
+and, for each, festival diphone renditions (:mod:`artic_sim.corpora.diphone_voices`) named
+``<utt>_<voice>``: the same phones on the same time grid in a real speaker's voice, with the
+utterance's EMA (linked). A rendition keeps its utterance's VocalTractLab speaker, so a split
+by speaker keeps every rendition beside its articulation. Training utterances are said by the
+``train_voices``; validation and test utterances by the ``heldout_voices`` only, so their
+figures are for voices training never heard.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from artic_sim.conventions import AUDIO_RATE_HZ
+from artic_sim.errors import DataError, OutputError, PathLike
+
+LINKED = ("vtl", "speakers", "speakers.tsv", "speakers.json")
+FOLDERS = ("wav", "ema", "ema_raw", "features")
+DEFAULT_TRAIN_VOICES = ("kal", "pc", "machac", "dita")
+DEFAULT_HELDOUT_VOICES = ("ked", "lp")
+
+
+def rendition_id(utt: str, voice_name: str) -> str:
+    return f"{utt}_{voice_name}"
+
+
+def _fit_length(x: np.ndarray, n: int) -> np.ndarray:
+    """Audio cut or zero-padded at its end to ``n`` samples (festival's last pause runs a few
+    ms past the requested durations)."""
+    return x[:n] if len(x) >= n else np.concatenate([x, np.zeros(n - len(x), x.dtype)])
+
+
+def _render_voice(root: Path, tmp: Path, utts: list, voice_name: str, seed: int) -> list[str]:
+    """Every utterance of ``utts`` said by one voice into ``tmp/wav``; returns the new ids."""
+    from artic_sim.corpora.diphone_voices import synthesise, voice, voice_segments
+    from artic_sim.corpora.vtl_corpus import read_raw
+    from artic_sim.io.audio import read_audio, resample, write_wav
+
+    v = voice(voice_name)
+    jobs, ids, lengths = [], [], []
+    for u in utts:
+        rec = read_raw(root / "vtl" / f"{u}.npz")
+        rng = np.random.default_rng([seed, int(u[3:]), sum(map(ord, voice_name))])
+        jobs.append((voice_segments(rec["phones"], rec["durations_s"], v, rng), tmp / "raw" / f"{u}_{voice_name}.wav"))
+        ids.append(rendition_id(u, voice_name))
+        lengths.append(len(read_audio(root / "wav" / f"{u}.wav")[0]))
+    synthesise(jobs, v)
+    for (_, raw), new, n in zip(jobs, ids, lengths):
+        x, rate = read_audio(raw)
+        x = resample(np.asarray(x, np.float32), rate, AUDIO_RATE_HZ) if rate != AUDIO_RATE_HZ else x
+        write_wav(tmp / "wav" / f"{new}.wav", _fit_length(np.asarray(x, np.float32), n), AUDIO_RATE_HZ)
+        raw.unlink()
+    return ids
+
+
+def _festival_version() -> str:
+    from artic_sim.corpora.diphone_voices import festival_binary
+
+    r = subprocess.run([festival_binary(), "--version"], capture_output=True, text=True, timeout=60)
+    return (r.stdout or r.stderr).strip().splitlines()[0] if (r.stdout or r.stderr).strip() else "festival"
+
+
+def _link_originals(root: Path, tmp: Path, utts: list) -> None:
+    for u in utts:
+        for folder, ext in (("wav", "wav"), ("ema", "ema"), ("ema_raw", "ema"), ("features", "npy")):
+            src = (root / folder / f"{u}.{ext}").resolve()
+            if src.is_file():
+                os.symlink(src, tmp / folder / f"{u}.{ext}")
+
+
+def _link_rendition_ema(root: Path, tmp: Path, utt: str, new: str) -> None:
+    for folder in ("ema", "ema_raw"):
+        os.symlink((root / folder / f"{utt}.ema").resolve(), tmp / folder / f"{new}.ema")
+
+
+def write_voices_view(root: PathLike, out: PathLike, train_voices: Sequence[str] = DEFAULT_TRAIN_VOICES,
+                      heldout_voices: Sequence[str] = DEFAULT_HELDOUT_VOICES, seed: int = 0) -> Path:
+    """Write the voices view of the complete multi-speaker corpus at ``root`` into the new
+    folder ``out`` (whole or not at all)."""
+    from artic_sim.corpora.diphone_voices import voice
+    from artic_sim.corpora.vtl_multi_files import read_utterances
+    from artic_sim.io.atomic import atomic_dir
+
+    root, out = Path(root).resolve(), Path(out)
+    manifest_path = root / "corpus.json"
+    if not manifest_path.is_file():
+        raise DataError("not a complete VocalTractLab corpus (no corpus.json)", root)
+    manifest = json.loads(manifest_path.read_text())
+    if not manifest.get("multi"):
+        raise DataError("not a multi-speaker VocalTractLab corpus", manifest_path)
+    if set(train_voices) & set(heldout_voices):
+        raise DataError(f"voices both trained and held out: {sorted(set(train_voices) & set(heldout_voices))}", root)
+    for name in (*train_voices, *heldout_voices):
+        voice(name)
+    if out.exists():
+        raise OutputError("already exists", out)
+    rows = read_utterances(root)
+    with atomic_dir(out) as tmp:
+        for name in LINKED:
+            os.symlink(root / name, tmp / name)
+        for folder in (*FOLDERS, "raw", "filesets"):
+            (tmp / folder).mkdir()
+        _link_originals(root, tmp, [r["utt"] for r in rows])
+        renditions = []
+        for voices, splits in ((train_voices, {"train"}), (heldout_voices, {"validation", "test"})):
+            for name in voices:
+                chosen = [r for r in rows if r["split"] in splits]
+                ids = _render_voice(root, tmp, [r["utt"] for r in chosen], name, seed)
+                for r, new in zip(chosen, ids):
+                    _link_rendition_ema(root, tmp, r["utt"], new)
+                    renditions.append(dict(r, utt=new, voice=name))
+        (tmp / "raw").rmdir()
+        table = [dict(r, voice="vocaltractlab") for r in rows] + renditions
+        _write_tables(tmp, table)
+        view = dict(manifest, voices_view_of=str(root), voices={
+            "synthesiser": _festival_version(), "train": list(train_voices), "heldout": list(heldout_voices),
+            "seed": seed, "renditions": len(renditions),
+            "rule": "festival diphone voices on each utterance's phones and durations (artic_sim.corpora.diphone_voices)"})
+        (tmp / "corpus.json").write_text(json.dumps(view, indent=2) + "\n")
+    return out
+
+
+def _write_tables(tmp: Path, table: list[dict]) -> None:
+    """utterances.tsv (with a voice column) and the split file lists."""
+    from artic_sim.corpora.corpus import FILESET_NAMES, SPLITS
+
+    cols = ("utt", "speaker", "split", "generator", "rate", "duration_s", "voice")
+    lines = ["\t".join(cols)] + ["\t".join(str(r[c]) for c in cols) for r in table]
+    (tmp / "utterances.tsv").write_text("\n".join(lines) + "\n")
+    for split in SPLITS:
+        (tmp / "filesets" / FILESET_NAMES[split]).write_text("".join(r["utt"] + "\n" for r in table if r["split"] == split))
