@@ -139,11 +139,12 @@ class ActivationFitter:
         """Fit one frame: target (n_coils, 3) m -> (act (M,), qpos (nq,), residual_mm (n_coils,), iters, ok).
 
         ``a_prev`` (M,) is the previous frame's activations, or None on a first frame (no
-        smoothness term); ``qpos_init``/``act_init`` are the starting point.
+        smoothness term); ``qpos_init``/``act_init`` are the starting point. ``w_effort`` and
+        ``w_smooth`` are the lips' weights (the tongue's and jaw's: problem.TIED_SCALE times).
         """
         p = self.problem
         target = np.asarray(target_m, float)[:, list(XZ)].reshape(-1) * M_TO_MM
-        w_smooth = p.w_smooth if a_prev is not None else 0.0
+        w_smooth = p.w_smooth if a_prev is not None else np.zeros(self.nu)  # (M,) weights
         a_prev = np.zeros(self.nu) if a_prev is None else np.asarray(a_prev, float)
         q0 = np.clip(np.asarray(qpos_init, float), p.q_lo, p.q_hi)
         a0 = a_prev if act_init is None else np.asarray(act_init, float)

@@ -86,7 +86,7 @@ def gauss_newton_frame(problem, options, target, a_prev, w_smooth, q0, a0, compi
     """One frame: (result, failure). ``result`` (a (M,), q (nq,), residual_mm (n_coils,),
     iterations, True), or None with ``failure`` saying why (the caller falls back to IPOPT).
 
-    ``target`` (2 n_coils,) mm, ``a_prev`` (M,), ``w_smooth`` (0 on a first frame), start at
+    ``target`` (2 n_coils,) mm, ``a_prev`` (M,), ``w_smooth`` (M,) (zeros on a first frame), start at
     (``q0``, ``a0``); ``options``: :class:`~artic_sim.fit.options.GaussNewtonOptions`.
     """
     p, o = problem, options
@@ -131,8 +131,8 @@ def gauss_newton_frame(problem, options, target, a_prev, w_smooth, q0, a0, compi
 
 def _normal_equations(p, cur, a_prev, w_smooth):
     """(h (M, M), g (M,), d gap / d a (n_pairs, M) or None) of the linearised problem at ``cur``:
-    coil rows, effort, smoothness, and the penalty rows of the joint ranges left and the
-    pairs in contact."""
+    coil rows, effort and smoothness (per-muscle weights), and the penalty rows of the joint
+    ranges left and the pairs in contact."""
     a, sens, res, viol = cur.a, cur.sens, cur.res, cur.viol
     _, _, _, _, jc, gap, jg = cur.terms
     jac = (p.residual_weights[:, None] * jc) @ sens  # weighted d coil / d a (2 n_coils, M)

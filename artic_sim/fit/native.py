@@ -63,7 +63,7 @@ def frame_solver_library():
     ``artic_gn_frame``), or None."""
     return _library("artic_frame_solver", ("box_qp.c", "frame_solver.c"), FRAME_SOLVER_OPT_FLAG, {
         "artic_equilibrium": ([_PTR] * 6 + [_INT] * 4 + [_PTR] * 5 + [_DBL, _DBL, _INT] + [_PTR] * 12, _INT),
-        "artic_gn_frame": ([_PTR] * 6 + [_INT] * 4 + [_PTR] * 11 + [_DBL] * 4 + [_PTR, _PTR, _INT, _INT]
+        "artic_gn_frame": ([_PTR] * 6 + [_INT] * 4 + [_PTR] * 13 + [_DBL] * 2 + [_PTR, _PTR, _INT, _INT]
                            + [_DBL] * 5 + [_PTR] * 7, _INT),
     })
 
@@ -167,30 +167,32 @@ class CompiledGaussNewton:
         size = 2 * point + nc * nu + n_gap * nu + 3 * nu * nu + 3 * nu + 1 + 8 * nu + 2 * nc + 3 * n + n * n + n + 64
         self.work = np.zeros(size)
         self.iwork = np.zeros(n + 2 * nu + 8, dtype=np.intc)
-        self.target, self.a_prev = np.zeros(nc), np.zeros(nu)
+        self.target, self.a_prev, self.w_smooth = np.zeros(nc), np.zeros(nu), np.zeros(nu)
         self.q_start, self.a_start = np.zeros(n), np.zeros(nu)
         self.a_out, self.q_out, self.coil_out = np.zeros(nu), np.zeros(n), np.zeros(nc)
         self.iters, self.n_eval = np.zeros(1, dtype=np.intc), np.zeros(1, dtype=np.intc)
         self._weights = np.ascontiguousarray(p.residual_weights, dtype=float)
+        self._w_effort = np.ascontiguousarray(p.w_effort, dtype=float)
         self._q_lo, self._q_hi = np.ascontiguousarray(p.q_lo, float), np.ascontiguousarray(p.q_hi, float)
         self._q_scale = np.ascontiguousarray(p.q_scale, float)
         self._ptr = {name: getattr(self, name).ctypes.data for name in (
-            "target", "a_prev", "q_start", "a_start", "a_out", "q_out", "coil_out",
-            "iters", "n_eval", "work", "iwork", "_weights", "_q_lo", "_q_hi", "_q_scale")}
+            "target", "a_prev", "w_smooth", "q_start", "a_start", "a_out", "q_out", "coil_out",
+            "iters", "n_eval", "work", "iwork", "_weights", "_w_effort", "_q_lo", "_q_hi", "_q_scale")}
         self._ptr["act_lo"], self._ptr["act_hi"] = p.act_lo.ctypes.data, p.act_hi.ctypes.data
 
     def __call__(self, target, a_prev, w_smooth, q0, a0):
-        """(code, result): code 0 with (a, q, residual_mm, iters, True), 1-4 a failure
+        """``w_smooth`` (M,) per-muscle weights (zeros on a first frame). (code, result): code 0 with (a, q, residual_mm, iters, True), 1-4 a failure
         (:data:`GN_FAILURES`; None), 5 the box QP did not finish (None: solve the frame with the reference)."""
         p, o, ptr = self.problem, self.options, self._ptr
         self.target[:] = target
         self.a_prev[:] = a_prev
+        self.w_smooth[:] = w_smooth  # (M,) weights, or zeros on a first frame
         self.q_start[:] = q0
         self.a_start[:] = a0
         budget = 0 if o.budget is None else int(o.budget)
         code = self._fn(
             *self.eq.model_args, *self.eq.history_ptrs, ptr["target"], ptr["_weights"], ptr["a_prev"], ptr["_q_lo"],
-            ptr["_q_hi"], ptr["_q_scale"], ptr["act_lo"], ptr["act_hi"], p.w_effort, float(w_smooth), p.w_limit,
+            ptr["_q_hi"], ptr["_q_scale"], ptr["act_lo"], ptr["act_hi"], ptr["_w_effort"], ptr["w_smooth"], p.w_limit,
             p.w_contact, ptr["q_start"], ptr["a_start"], o.max_iter, budget, o.step_tol, o.cost_rtol, o.limit_tol,
             o.contact_tol_mm, o.eq_tol, ptr["a_out"], ptr["q_out"], ptr["coil_out"], ptr["iters"], ptr["n_eval"],
             ptr["work"], ptr["iwork"],

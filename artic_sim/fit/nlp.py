@@ -70,7 +70,7 @@ class FrameNLP:
         a = ca.SX.sym("a", pr.nu)
         target = ca.SX.sym("target_mm", 2 * pr.n_coils)
         a_prev = ca.SX.sym("a_prev", pr.nu)
-        smooth_weight = ca.SX.sym("w_smooth")  # w_smooth, or 0 on a first frame / restart
+        smooth_weight = ca.SX.sym("w_smooth", pr.nu)  # (M,) w_smooth, or zeros on a first frame / restart
         q = z * ca.DM(pr.q_scale)
         sites = kin.site_positions_fn(q)
         coil_xz = ca.vertcat(*[sites[list(XZ), s] for s in pr.coil_site_ids]) * M_TO_MM
@@ -78,8 +78,8 @@ class FrameNLP:
         penetration = ca.fmin(kin.contact_distances_fn(q) * M_TO_MM, 0.0) if kin.contact_pairs else ca.SX(0.0)
         objective = (
             ca.sumsqr(r)
-            + pr.w_effort * ca.sumsqr(a)
-            + smooth_weight * ca.sumsqr(a - a_prev)
+            + ca.dot(ca.DM(pr.w_effort), a * a)
+            + ca.dot(smooth_weight, (a - a_prev) * (a - a_prev))
             + pr.w_contact * ca.sumsqr(penetration)
         )
         q1 = ca.SX.sym("q1", pr.nq)
@@ -107,7 +107,7 @@ class FrameNLP:
         lbx[nq:], ubx[nq:] = pr.act_lo, pr.act_hi
         x0[nq:] = np.clip(x0[nq:], pr.act_lo, pr.act_hi)
         solver = self.solver
-        sol = solver(x0=x0, p=np.concatenate([target, a_prev, [w_smooth], hist]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
+        sol = solver(x0=x0, p=np.concatenate([target, a_prev, np.broadcast_to(w_smooth, (pr.nu,)), hist]), lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         stats = solver.stats()
         x = np.asarray(sol["x"]).reshape(-1)
         q = x[:nq] * pr.q_scale

@@ -2,7 +2,7 @@
 
 For every frame k the fit solves, over the posture ``q`` (nq,) and activations ``a`` (M,),
 
-    min   sum_c w_c |P_c(q) - target_c|^2_xz  (mm^2)  +  w_effort |a|^2  +  w_smooth |a - a_prev|^2
+    min   sum_c w_c |P_c(q) - target_c|^2_xz  (mm^2)  +  sum_i s_i (w_effort a_i^2 + w_smooth (a_i - a_prev_i)^2)
           + w_contact sum_pairs min(0, gap(q))^2  (mm^2)
     s.t.  f(q, (q - q1) / h, a) = D (q - q1) / h + M (q - 2 q1 + q0) / h^2   (dynamic, the default)
           or f(q, 0, a) = 0                                                (quasi-static)
@@ -16,7 +16,12 @@ dynamics can reach from the previous frame's activations (artic_sim.physics.musc
 ``gap`` the capsule contact distances of the CasADi mirror (a penalty: contact forces are not
 in the balance), and the dynamic form adds the joint damping D and the joint-space inertia M
 (at home) of an implicit-Euler step over one frame h from the two previous fitted postures
-q1, q0.
+q1, q0. ``s_i`` (:func:`regularisation_scale`) is ``TIED_SCALE`` for the tongue and jaw
+muscles and 1 for the lips': six coils (12 residuals) leave most of the 28 activations
+undetermined, and the directions the coils do not see are where the residuals' and contacts'
+second-order terms, which the Gauss-Newton matrix leaves out, dominate it; with the plain
+weights there, the capped iteration amplified round-off in the targets from frame to frame
+(docs/physics.md, "The fit's undetermined muscles").
 
 :class:`FrameProblem` holds all of it for one model: the scaling (slides in mm, hinges in
 rad, balance rows divided by the joint stiffness), the frame terms as two compiled functions
@@ -44,14 +49,26 @@ M_TO_MM = 1000.0
 # VocalTractLab's /i/ (the jaw at occlusion) failed every 6-7 frames, the restarts lost the
 # activations' continuity and the simulation ended 2-6 mm off the fit (tests/render/test_postures.py)
 W_LIMIT = 1e6
+# muscles (by name prefix) whose effort and smoothness weights are TIED_SCALE times the lips':
+# the tongue's extrinsic and intrinsic muscles and the jaw's. The three tongue coils and the
+# incisor do not determine them, and the Gauss-Newton matrix along their co-contractions is
+# the regularisation alone. TIED_SCALE makes it outweigh the curvature it leaves out, so a
+# capped frame's step there is not amplified into the next frame; the lips move fast and their
+# weights stay (tied as hard, their residuals grew)
+TIED_MUSCLES = ("genioglossus", "hyoglossus", "styloglossus", "superior_longitudinal", "inferior_longitudinal",
+                "transversus", "verticalis", "digastric", "lateral_pterygoid", "masseter", "temporalis",
+                "mylohyoid")
+TIED_SCALE = 30.0
 
 
 class FrameProblem:
     """The per-frame problem of the module docstring for ``mj_model`` and its coils.
 
     ``coil_site_ids`` (n_coils,) are site ids; ``coil_weights`` (n_coils,) weight each coil's
-    squared error (0 = not fitted); ``compiled``: the frame terms compiled to C where a compiler
-    is available (else CasADi's virtual machine evaluates them).
+    squared error (0 = not fitted); ``w_effort`` and ``w_smooth`` are the lips' weights, the
+    tongue's and jaw's are ``TIED_SCALE`` times them (``self.w_effort``/``self.w_smooth`` hold
+    the (M,) weights); ``compiled``: the frame terms compiled to C where a compiler is
+    available (else CasADi's virtual machine evaluates them).
     """
 
     def __init__(self, mj_model, coil_site_ids: Sequence[int], *, w_effort: float = 1e-3,
@@ -72,7 +89,9 @@ class FrameProblem:
         self.residual_weights = np.repeat(np.sqrt(self.coil_weights), 2)
         self.q_lo, self.q_hi = joint_bounds(m)
         self.q_scale, self.g_scale = _scales(m)
-        self.w_effort, self.w_smooth, self.w_limit = float(w_effort), float(w_smooth), W_LIMIT
+        # per-muscle effort and smoothness weights (M,): see TIED_MUSCLES
+        scale = regularisation_scale(m)
+        self.w_effort, self.w_smooth, self.w_limit = float(w_effort) * scale, float(w_smooth) * scale, W_LIMIT
         # dynamics (implicit Euler over one frame, h = 1 / frame_rate_hz): the balance of frame k
         # also holds damping D (q - q1) / h and inertia M (q - 2 q1 + q0) / h^2
         self.dynamic = bool(dynamic)
@@ -185,11 +204,12 @@ class FrameProblem:
 
     def cost_terms(self, coil, target, a, a_prev, w_smooth, q, gap=None):
         """(cost, weighted coil residual (2 n_coils,), joint-range violation (nq,)) at a point:
-        coils x/z and target mm, violation in scaled units (mm for slides, rad for hinges)."""
+        coils x/z and target mm, violation in scaled units (mm for slides, rad for hinges);
+        ``w_smooth`` (M,) (or a scalar) weighs each activation's change."""
         r = (coil - target) * self.residual_weights
         v = (q - np.minimum(np.maximum(q, self.q_lo), self.q_hi)) / self.q_scale
         da = a - a_prev
-        cost = r @ r + self.w_effort * (a @ a) + w_smooth * (da @ da) + self.w_limit * (v @ v)
+        cost = r @ r + a @ (self.w_effort * a) + da @ (w_smooth * da) + self.w_limit * (v @ v)
         if gap is not None:
             p = np.minimum(gap, 0.0)
             cost += self.w_contact * (p @ p)
@@ -199,6 +219,15 @@ class FrameProblem:
         """|coil - target| (n_coils,) mm in the midsagittal plane, from x/z vectors (2 n_coils,) mm."""
         err = (coil - target).reshape(self.n_coils, 2)
         return np.sqrt(np.sum(err * err, axis=1))
+
+
+def regularisation_scale(m) -> np.ndarray:
+    """(M,) multiplier of each muscle's effort and smoothness weights: ``TIED_SCALE`` for the
+    actuators named like ``TIED_MUSCLES``, 1 for the others."""
+    import mujoco
+
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or "" for i in range(int(m.nu))]
+    return np.array([TIED_SCALE if name.startswith(TIED_MUSCLES) else 1.0 for name in names])
 
 
 def joint_bounds(m):

@@ -241,9 +241,16 @@ def _fit_clip(model, ema, cal):
 
 @pytest.mark.slow
 def test_regression_residuals_match_golden():
-    """Residual statistics per coil on fixed clips vs tests/data/golden_fit_residuals.json.
+    """Residual statistics per coil on fixed clips vs tests/data/golden_fit_residuals.json
+    (each within 5 microns or 10 %, whichever is larger; the unreachable frames exactly).
 
-    Regenerate (after a deliberate model or fit change) with ARTIC_REGEN_GOLDEN=1.
+    Regenerate (after a deliberate model or fit change) with ARTIC_REGEN_GOLDEN=1. Last
+    regenerated for the tongue's and jaw's tied effort and smoothness weights
+    (artic_sim.fit.problem.TIED_MUSCLES, 30 times the lips'): example_ema T1/T2/T3 mean
+    0.644/0.852/0.704 -> 0.639/0.878/0.759 mm, max 3.45/4.02/2.93 -> 3.66/3.99/2.97, UL/LL/LI
+    mean 0.169/0.145/0.504 -> 0.158/0.136/0.502, 0 unreachable; the model-made clip (exactly
+    reachable) is now fitted to 0.012 mm mean per tongue coil and LI (was 0.001: the weights'
+    bias), maxima within 0.061 mm (were 0.064).
     """
     import json
     import os

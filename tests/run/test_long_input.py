@@ -3,7 +3,7 @@ result, boundaries included: the features and the resampled speech exactly, the 
 to float32 rounding (< 1e-5 cm: the networks' context and MLPG's margin cover every
 block's boundaries), the fit and the simulation bit for bit given the same EMA (their
 state carried across blocks); end to end, the fit's sensitivity to that rounding is the
-stated tolerance (activations 0.02, coils 0.1 mm)."""
+stated tolerance (activations 0.02, simulated coils 0.02 mm)."""
 
 import json
 
@@ -256,21 +256,21 @@ def test_run_in_blocks_equals_the_run_in_one_block(whole_and_blocks):
 @pytest.mark.slow
 def test_run_in_blocks_end_to_end_is_within_the_stated_tolerance(whole_and_blocks):
     """Unpatched: the EMA within 1e-5 cm; the fit turns that float32 rounding into
-    simulated coils within 0.25 mm of the one-block run and activations within 0.01 on
-    average. The fit's objective is flat along co-contracting muscles (temporalis against
-    the jaw openers; since model 0.7.0's soft palate, verticalis_anterior against the other
-    intrinsic tongue muscles on this clip's back vowels): there its per-frame solve, stopped
-    at its tolerance, may land far apart in one muscle (measured: up to 0.80, 24 % of the
-    frames over 0.02, mean 0.005; model 0.6.0: within 0.15) while placing the coils the same
-    (0.18 mm)."""
+    activations within 0.02 of the one-block run (1e-3 on average) and simulated coils
+    within 0.02 mm. Measured with the tongue's and jaw's tied weights (artic_sim.fit.problem,
+    TIED_MUSCLES): activations 1.5e-5 apart at most, simulated coils 5e-6 mm; with 1e-5 cm
+    of random noise on the EMA instead, 0.003 at most. Before them (one weight for every
+    muscle) the capped Gauss-Newton amplified the rounding along the co-contractions the
+    coils do not see: up to 0.21-0.80 apart (11-24 % of the frames over 0.02, mean
+    0.001-0.005), coils 0.07-0.18 mm (docs/physics.md, "The fit's undetermined muscles")."""
     root, _ = whole_and_blocks
     a, b = root / "whole", root / "blocks"
     np.testing.assert_allclose(np.load(b / "ema_pred.npy"), np.load(a / "ema_pred.npy"),
                                rtol=0, atol=INVERSION_TOL_CM)
     diff = np.abs(np.load(b / "activations.npy") - np.load(a / "activations.npy"))
-    assert diff.mean() < 0.01, (diff.mean(), np.mean(diff.max(axis=1) > 0.02), diff.max())
+    assert diff.max() < 0.02 and diff.mean() < 1e-3, (diff.mean(), np.mean(diff.max(axis=1) > 0.02), diff.max())
     za, zb = np.load(a / "trajectories.npz"), np.load(b / "trajectories.npz")
-    for k, tol_m in (("coil_positions_physics_m", 2.5e-4), ("coil_positions_analytic_m", 1e-4), ("targets_m", 1e-4)):
+    for k, tol_m in (("coil_positions_physics_m", 2e-5), ("coil_positions_analytic_m", 1e-4), ("targets_m", 1e-4)):
         np.testing.assert_allclose(zb[k], za[k], rtol=0, atol=tol_m, err_msg=k)
 
 

@@ -101,35 +101,37 @@ int artic_equilibrium(void *balance, void *geometry, long long int *biw, double 
 
 typedef struct {
     const double *target, *w, *a_prev, *q_lo, *q_hi, *q_scale;
-    double w_effort, w_smooth, w_limit, w_contact;
+    const double *w_effort, *w_smooth;  /* per muscle (nu) */
+    double w_limit, w_contact;
 } artic_cost;
 
 /* cost, weighted residual res (nc) and joint-range violation viol (n) at (q, a) */
 static double cost_terms(const artic_model *m, const artic_cost *c, const artic_point *p, const double *a,
                          double *res, double *viol) {
     int i;
-    double cost = 0.0, eff = 0.0, sm = 0.0, lim = 0.0, con = 0.0;
+    double cost = 0.0, reg = 0.0, lim = 0.0, con = 0.0;
     for (i = 0; i < m->nc; ++i) { res[i] = (p->coil[i] - c->target[i]) * c->w[i]; cost += res[i] * res[i]; }
     for (i = 0; i < m->n; ++i) {
         double q = p->q[i], qc = fmin(fmax(q, c->q_lo[i]), c->q_hi[i]);
         viol[i] = (q - qc) / c->q_scale[i];
         lim += viol[i] * viol[i];
     }
-    for (i = 0; i < m->nu; ++i) { double d = a[i] - c->a_prev[i]; eff += a[i] * a[i]; sm += d * d; }
+    for (i = 0; i < m->nu; ++i) { double d = a[i] - c->a_prev[i]; reg += c->w_effort[i] * a[i] * a[i] + c->w_smooth[i] * d * d; }
     for (i = 0; i < m->np; ++i) { double g = fmin(p->gap[i], 0.0); con += g * g; }
-    return cost + c->w_effort * eff + c->w_smooth * sm + c->w_limit * lim + c->w_contact * con;
+    return cost + reg + c->w_limit * lim + c->w_contact * con;
 }
 
 /* One frame of reduced Gauss-Newton (gauss_newton.gauss_newton_frame). Returns 0 on success (a, q, coil filled,
    *iters), 1: no equilibrium at the start, 2: line search failed, 3: not converged,
    4: posture outside the joint ranges, 5: box QP failed (the caller re-solves with the reference).
+   w_effort, w_smooth: per-muscle weights (nu each; w_smooth zeros on a first frame).
    work: at least 2 * (n + n + n*n + n*nu + n*nu + nc + nc*n + np + np*n) + nc*nu + np*nu
    + 6*nu*nu + 10*nu + 3*nc + 2*n + n*n + n doubles, iwork: n + 2*nu ints. */
 int artic_gn_frame(void *balance, void *geometry, long long int *biw, double *bw, long long int *giw, double *gw,
                    int n, int nu, int nc, int np, const double *q1, const double *q0, const double *dyn,
                    const double *target, const double *w, const double *a_prev, const double *q_lo,
                    const double *q_hi, const double *q_scale, const double *act_lo, const double *act_hi,
-                   double w_effort, double w_smooth, double w_limit, double w_contact,
+                   const double *w_effort, const double *w_smooth, double w_limit, double w_contact,
                    const double *q_start, const double *a_start, int max_iter, int budget, double step_tol,
                    double cost_rtol, double limit_tol, double contact_tol, double eq_tol,
                    double *a_out, double *q_out, double *coil_out, int *iters_out, int *n_eval,
@@ -164,7 +166,7 @@ int artic_gn_frame(void *balance, void *geometry, long long int *biw, double *bw
     double *viol_new = wp; wp += n;
     double *qpred = wp; wp += n;
     double *lu = wp; wp += n * n + n;
-    double w_reg = w_effort + w_smooth, cost, cost_new = 0.0;
+    double cost, cost_new = 0.0;
     cur = &pts[0]; trial = &pts[1];
     *n_eval = 0;
     for (i = 0; i < nu; ++i) a[i] = a_start[i];
@@ -187,11 +189,11 @@ int artic_gn_frame(void *balance, void *geometry, long long int *biw, double *bw
                 for (r = 0; r < nc; ++r) s += jac[r + j * nc] * jac[r + k * nc];
                 h[j + k * nu] = s; h[k + j * nu] = s;
             }
-            h[j + j * nu] += w_reg;
+            h[j + j * nu] += w_effort[j] + w_smooth[j];
             {
                 double s = 0.0;
                 for (r = 0; r < nc; ++r) s += jac[r + j * nc] * res[r];
-                g[j] = -s - w_effort * a[j] - w_smooth * (a[j] - a_prev[j]);
+                g[j] = -s - w_effort[j] * a[j] - w_smooth[j] * (a[j] - a_prev[j]);
             }
         }
         for (i = 0; i < n; ++i) {  /* joint-range penalty rows where outside */
