@@ -91,8 +91,8 @@ class ArticulatorMeshes:
             if surf is not None:
                 self.flexes.append(surf)
         self.anatomy = "shapes"
-        self._deform_memo = None  # (qpos bytes, vertices, normals): deformable_with_normals
-        self._all_faces = None
+        self._deform_memo = None  # (key, vertices, normals): deformable_with_normals
+        self._all_faces: dict = {}  # moving_only -> the posed surfaces' faces as one mesh
         bodies = Bodies(m, home)
         self.has_face = face and len({bodies.skull, bodies.jaw, bodies.upper_lip,
                                       bodies.lower_lip}) == 4
@@ -207,28 +207,52 @@ class ArticulatorMeshes:
         out += [np.asarray(data.flexvert_xpos[f.vert_ids]) for f in self.flexes]
         return out
 
-    def deformable_with_normals(self, data: mujoco.MjData, qpos: np.ndarray
-                                ) -> tuple[list, list]:
+    def deformable_with_normals(self, data: mujoco.MjData, qpos: np.ndarray,
+                                moving_only: bool = False) -> tuple[list, list]:
         """(vertices, unit vertex normals) (V, 3) of every deforming surface at ``data``
         (the state of ``qpos``), the normals of all surfaces in one pass
-        (``artic_sim.render.surfaces.vertex_normals``). The last state's are kept: renderers
-        sharing these meshes (the panels of a frame) pose them once."""
-        key = np.asarray(qpos, dtype=np.float64).tobytes()
+        (``artic_sim.render.surfaces.vertex_normals``). ``moving_only``: None for the
+        surfaces of one bone (:meth:`deformable_bones`: a renderer poses those as nodes).
+        The last state's are kept: renderers sharing these meshes (the panels of a frame)
+        pose them once."""
+        key = (np.asarray(qpos, dtype=np.float64).tobytes(), bool(moving_only))
         if self._deform_memo is not None and self._deform_memo[0] == key:
             return self._deform_memo[1], self._deform_memo[2]
-        verts = self.deformable_vertices_m(data)
-        if self._all_faces is None:
-            faces, off = [], 0
-            for v, f in zip(verts, self.deformable_faces()):
-                faces.append(f + off)
-                off += len(v)
-            self._all_faces = np.vstack(faces) if faces else np.zeros((0, 3), np.int32)
+        posed = self._posed_surfaces(moving_only)
+        verts = [self.skinned[k].posed_m(data.xpos, data.xmat) for k in posed]
+        verts += [np.asarray(data.flexvert_xpos[f.vert_ids]) for f in self.flexes]
+        faces = self._faces_of(moving_only)
         normals = []
         if verts:
-            n = vertex_normals(np.vstack(verts), self._all_faces)
+            n = vertex_normals(np.vstack(verts), faces)
             normals = np.split(n, np.cumsum([len(v) for v in verts])[:-1])
+        verts, normals = self._with_gaps(posed, verts), self._with_gaps(posed, normals)
         self._deform_memo = (key, verts, normals)
         return verts, normals
+
+    def _posed_surfaces(self, moving_only: bool) -> list[int]:
+        """The indices of the skinned surfaces :meth:`deformable_with_normals` poses."""
+        return [k for k, s in enumerate(self.skinned)
+                if not (moving_only and len(s.body_ids) == 1)]
+
+    def _with_gaps(self, posed: list, arrays: list) -> list:
+        """``arrays`` of the ``posed`` surfaces (then the flexes) with None for the others."""
+        it, posed = iter(arrays), set(posed)
+        return [next(it) if k in posed else None for k in range(len(self.skinned))] + list(it)
+
+    def _faces_of(self, moving_only: bool) -> np.ndarray:
+        """The faces of the surfaces :meth:`deformable_with_normals` poses, as one mesh."""
+        if moving_only not in self._all_faces:
+            posed = self._posed_surfaces(moving_only)
+            faces, off = [], 0
+            for f, nv in [(self.skinned[k].faces, self.skinned[k].vertices_bone_m.shape[1])
+                          for k in posed] + [
+                    (f.faces, len(f.vert_ids)) for f in self.flexes]:
+                faces.append(f + off)
+                off += nv
+            self._all_faces[moving_only] = (np.vstack(faces) if faces
+                                            else np.zeros((0, 3), np.int32))
+        return self._all_faces[moving_only]
 
     def in_face_views(self, piece: RigidPiece) -> bool:
         """Whether the face views draw rigid piece ``piece``: all of them without the face,

@@ -122,7 +122,10 @@ void main()
     vec3 key = normalize(vec3(-0.35, 0.75, 0.55));   // from above, camera-left
     vec3 base = material.base_color_factor.rgb;
     float diffuse = 0.30 + 0.50 * max(dot(n, key), 0.0) + 0.35 * facing;
-    float spec = 0.22 * pow(max(dot(n, normalize(key + v)), 0.0), 40.0);
+    float h = max(dot(n, normalize(key + v)), 0.0);
+    float h8 = h * h; h8 *= h8; h8 *= h8;
+    float h32 = h8 * h8; h32 *= h32;
+    float spec = 0.22 * (h32 * h8);  // h^40 by multiplying: a CPU rasteriser's pow is dear
     frag_color = vec4(clamp(base * diffuse + vec3(spec), 0.0, 1.0), 1.0);
 }
 """
@@ -199,114 +202,11 @@ def lean_forward_pass(renderer, open_nodes=()):
     (the meshes cut open at the midsagittal plane, ``open_nodes``, stay double-sided; the
     image is the same but for isolated silhouette pixels, tests/render/test_render.py).
     Segmentation and other passes still go through pyrender. Draw calls are the same: one
-    instanced draw per primitive."""
-    renderer._forward_pass = _LeanForwardPass(renderer, open_nodes)
+    instanced draw per primitive, through PyOpenGL's raw entry points with their arguments
+    prepared once per primitive (``artic_sim.render.lean_pass``)."""
+    from artic_sim.render.lean_pass import LeanForwardPass
 
-
-class _LeanForwardPass:
-    """The forward pass of :func:`lean_forward_pass`, called as pyrender calls its own."""
-
-    UNIFORMS = ("M", "V", "P", "material.base_color_factor", "material.emissive_factor",
-                "material.metallic_factor", "material.roughness_factor")
-
-    def __init__(self, renderer, open_nodes):
-        self.renderer = renderer
-        self.stock = renderer._forward_pass
-        # meshes open at the midsagittal cut show their inside: drawn double-sided; every
-        # other mesh is closed and wound outwards, so its back faces are never visible
-        self.open_nodes = set(open_nodes)
-        self.cull_back_faces = True  # False: every mesh double-sided (tests compare)
-        self.locations: dict = {}  # program id -> {uniform name: location}
-        self.order: dict = {}  # node -> (order of adding: the tie-break, local box centre)
-
-    def __call__(self, scene, flags, seg_node_map=None):
-        from OpenGL.GL import (GL_BLEND, GL_COLOR_BUFFER_BIT, GL_CULL_FACE,
-                               GL_DEPTH_BUFFER_BIT, GL_FILL, GL_FRONT_AND_BACK,
-                               GL_MULTISAMPLE, GL_PROGRAM_POINT_SIZE, glClear, glClearColor,
-                               glDisable, glEnable, glFlush, glPolygonMode, glUseProgram)
-        from pyrender.constants import RenderFlags
-
-        if not flags & RenderFlags.FLAT or flags & (RenderFlags.SEG | RenderFlags.DEPTH_ONLY):
-            return self.stock(scene, flags, seg_node_map=seg_node_map)
-        r = self.renderer
-        r._configure_forward_pass_viewport(flags)
-        glClearColor(*scene.bg_color)
-        glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT)
-        glEnable(GL_MULTISAMPLE)
-        glDisable(GL_BLEND)
-        glDisable(GL_CULL_FACE)
-        glDisable(GL_PROGRAM_POINT_SIZE)
-        glPolygonMode(GL_FRONT_AND_BACK, GL_FILL)
-        V, P = r._get_camera_matrices(scene)
-        culling, bound = False, None
-        for node, pose in self.front_to_back(scene, np.linalg.inv(V)[:3, 3]):
-            cull = self.cull_back_faces and node not in self.open_nodes
-            if cull != culling:
-                (glEnable if cull else glDisable)(GL_CULL_FACE)
-                culling = cull
-            for prim in node.mesh.primitives:
-                bound = self.draw(prim, pose, flags, V, P, bound)
-        glUseProgram(0)
-        glDisable(GL_CULL_FACE)
-        glFlush()
-        return r._read_main_framebuffer(scene, flags)
-
-    def front_to_back(self, scene, camera_m: np.ndarray) -> list:
-        """[(node, pose)] of the visible mesh nodes, nearest bounding-box centre first."""
-        items = []
-        for node in scene.mesh_nodes:
-            mesh = node.mesh
-            if not mesh.is_visible:
-                continue
-            if node not in self.order:  # the order of adding and box centre (node frame)
-                pts = np.vstack([np.asarray(pr.positions) for pr in mesh.primitives])
-                rank = getattr(node, "artic_rank", float(len(self.order)) + 1e15)
-                self.order[node] = (rank, 0.5 * (pts.min(axis=0) + pts.max(axis=0)))
-            index, local_centre = self.order[node]
-            pose = node.matrix
-            centre = pose[:3, :3] @ local_centre + pose[:3, 3]
-            items.append((float(np.sum((centre - camera_m) ** 2)), index, node, pose))
-        items.sort(key=lambda it: it[:2])
-        return [(node, pose) for _, _, node, pose in items]
-
-    def draw(self, prim, pose: np.ndarray, flags, V: np.ndarray, P: np.ndarray, bound):
-        """One instanced draw of ``prim`` at ``pose``; returns the program bound now (the
-        camera uniforms are set when it changes)."""
-        from OpenGL.GL import (GL_TRUE, GL_UNSIGNED_INT, glDrawArraysInstanced,
-                               glDrawElementsInstanced, glUniform1f, glUniform3fv,
-                               glUniform4fv, glUniformMatrix4fv, glUseProgram)
-        from pyrender.constants import ProgramFlags
-
-        program = self.renderer._get_primitive_program(prim, flags, ProgramFlags.USE_MATERIAL)
-        loc = self.uniform_locations(program)
-        if program is not bound:
-            glUseProgram(program._program_id)
-            glUniformMatrix4fv(loc["V"], 1, GL_TRUE, V.astype(np.float32))
-            glUniformMatrix4fv(loc["P"], 1, GL_TRUE, P.astype(np.float32))
-        mat = prim.material
-        glUniformMatrix4fv(loc["M"], 1, GL_TRUE, np.asarray(pose, np.float32))
-        glUniform4fv(loc["material.base_color_factor"], 1,
-                     np.asarray(mat.baseColorFactor, np.float32))
-        glUniform3fv(loc["material.emissive_factor"], 1,
-                     np.asarray(mat.emissiveFactor, np.float32))
-        glUniform1f(loc["material.metallic_factor"], float(mat.metallicFactor))
-        glUniform1f(loc["material.roughness_factor"], float(mat.roughnessFactor))
-        prim._bind()
-        n_inst = 1 if prim.poses is None else len(prim.poses)
-        if prim.indices is not None:
-            glDrawElementsInstanced(prim.mode, prim.indices.size, GL_UNSIGNED_INT, None, n_inst)
-        else:  # flat-shaded meshes are unindexed triangle lists
-            glDrawArraysInstanced(prim.mode, 0, len(prim.positions), n_inst)
-        prim._unbind()
-        return program
-
-    def uniform_locations(self, program) -> dict:
-        key = program._program_id
-        if key not in self.locations:
-            from OpenGL.GL import glGetUniformLocation
-
-            self.locations[key] = {n: glGetUniformLocation(key, n) for n in self.UNIFORMS}
-        return self.locations[key]
+    renderer._forward_pass = LeanForwardPass(renderer, open_nodes)
 
 
 def set_msaa_samples(gl, scene, flags, samples: int) -> None:
@@ -326,21 +226,23 @@ def set_msaa_samples(gl, scene, flags, samples: int) -> None:
     glBindRenderbuffer(GL_RENDERBUFFER, 0)
 
 
-def update_vertex_buffer(gl, prim, verts: np.ndarray, normals: np.ndarray) -> None:
+def update_vertex_buffer(gl, prim, verts: np.ndarray, normals: np.ndarray,
+                         current: bool = False) -> None:
     """Write new vertex positions and normals (V, 3) into ``prim``, in place: its numpy
     arrays and, once it is on the GPU, its interleaved vertex buffer (glBufferSubData; no
-    new buffers, no scene change: a deforming mesh costs one upload a frame)."""
-    prim.positions[:] = verts
-    prim.normals[:] = normals
-    if prim._vaid is None:  # not uploaded yet: the first render uploads these arrays
-        return
-    from OpenGL.GL import GL_ARRAY_BUFFER, glBindBuffer, glBufferSubData
+    new buffers, no scene change: a deforming mesh costs one upload a frame).
+    ``current``: ``gl``'s context is current already (one make_current for many meshes)."""
+    from artic_sim.render.lean_pass import VertexUpload
 
-    data = np.ascontiguousarray(np.hstack((prim.positions, prim.normals)), np.float32)
-    gl._platform.make_current()
-    glBindBuffer(GL_ARRAY_BUFFER, prim._buffers[0])
-    glBufferSubData(GL_ARRAY_BUFFER, 0, data.nbytes, data)
-    glBindBuffer(GL_ARRAY_BUFFER, 0)
+    global _UPLOAD
+    if _UPLOAD is None:
+        _UPLOAD = VertexUpload()
+    if not current and prim._vaid is not None:
+        gl._platform.make_current()
+    _UPLOAD(prim, verts, normals)
+
+
+_UPLOAD = None  # the process's VertexUpload (its staging arrays, per primitive)
 
 
 def release_context(gl) -> None:

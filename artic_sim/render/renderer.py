@@ -88,6 +88,8 @@ class Renderer:
             material(pyrender, rgba or PART_RGBA.get(p, PART_RGBA["other"]))
             for p, rgba in zip(self.meshes.deformable_parts(), self.meshes.deformable_rgba())]
         self._deform_views = self.meshes.deformable_views()
+        self._deform_drawn = [any(w == "all" or (w == "cut") == c.cutaway for c in self.cameras)
+                              for w in self._deform_views]
         self._deform_faces = self.meshes.deformable_faces()
         self._deform_nodes: list = []
         self._init_markers(coil_sites if show_coils else ())
@@ -177,15 +179,17 @@ class Renderer:
             self.scene.set_pose(g.full, tf)
             if g.cut:
                 self.scene.set_pose(g.cut, tf)
-        deform, normals = self.meshes.deformable_with_normals(d, qpos)
+        deform, normals = self.meshes.deformable_with_normals(d, qpos, moving_only=True)
         if not self._deform_nodes:
             self._add_deform_nodes(deform, normals)
+        self._gl._platform.make_current()  # once, for every upload below
         for k, (node, verts, norms) in enumerate(zip(self._deform_nodes, deform, normals)):
             b = self._deform_bones[k]
             if b >= 0:  # moves rigidly with its body: a new pose, the same vertices
                 self.scene.set_pose(node, _body_pose(d, b))
-            else:
-                patches.update_vertex_buffer(self._gl, node.mesh.primitives[0], verts, norms)
+            elif self._deform_drawn[k]:  # (a surface none of its views draws keeps its own)
+                patches.update_vertex_buffer(self._gl, node.mesh.primitives[0], verts, norms,
+                                             current=True)
         if self._coil_ids:
             self._set_markers("coils", d.site_xpos[self._coil_ids], self._coil_material)
         pts = None
@@ -224,7 +228,7 @@ class Renderer:
         n_new = -1 if points is None else len(points) * len(self._sphere_v)
         if node is not None and n_old == n_new:
             patches.update_vertex_buffer(self._gl, node.mesh.primitives[0],
-                                         *self._marker_arrays(points))
+                                         *self._marker_arrays(points), current=True)
             return
         if node is not None:
             self.scene.remove_node(node)
