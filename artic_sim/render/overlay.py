@@ -39,11 +39,18 @@ class Overlay:
 
     def paste(self, image: np.ndarray) -> np.ndarray:
         """``image`` (h, w, 3) uint8 with the overlay on it (in place; returned)."""
-        if self._mask is None:
+        if self._mask is None:  # the overlay's pixels as flat indices (a few per cent)
             a = np.asarray(self.image)
-            self._mask = a[:, :, 3] > 127
-            self._rgb = a[:, :, :3][self._mask]
-        image[self._mask] = self._rgb
+            mask = a[:, :, 3] > 127
+            self._mask = np.flatnonzero(mask)
+            self._rgb = a[:, :, :3][mask]
+        shape = self.image.size[::-1]
+        if image.shape[:2] != shape:
+            raise ValueError(f"image of {image.shape[:2]} pixels, the overlay's are {shape}")
+        if image.flags.c_contiguous:
+            image.reshape(-1, 3)[self._mask] = self._rgb
+        else:
+            image[np.unravel_index(self._mask, shape)] = self._rgb
         return image
 
 

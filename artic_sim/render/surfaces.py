@@ -187,13 +187,15 @@ def primitive_mesh(m: mujoco.MjModel, geom_id: int) -> Optional[tuple[np.ndarray
 def vertex_normals(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals (V, 3) of a triangle mesh."""
     tri = verts[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n = np.zeros_like(verts)
-    for j in range(3):
-        for c in range(3):
-            n[:, c] += np.bincount(faces[:, j], weights=fn[:, c], minlength=len(verts))
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    return n / np.maximum(norm, 1e-20)
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).T.copy()  # (3, F)
+    n = np.empty((3, len(verts)))
+    for c in range(3):  # each component's sums over the three corners, contiguous
+        n[c] = np.bincount(faces[:, 0], weights=fn[c], minlength=len(verts))
+        n[c] += np.bincount(faces[:, 1], weights=fn[c], minlength=len(verts))
+        n[c] += np.bincount(faces[:, 2], weights=fn[c], minlength=len(verts))
+    n = n.T
+    return np.ascontiguousarray(n / np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)),
+                                               1e-20)[:, None])
 
 
 def facing_cutaway(verts: np.ndarray, faces: np.ndarray) -> np.ndarray:
