@@ -80,43 +80,13 @@ def test_festival_places_every_segment_where_asked_and_speaks(name, tmp_path):
     assert np.sqrt(np.mean(vowel ** 2)) > 0.01 and np.sqrt(np.mean(vowel ** 2)) > 10 * np.sqrt(np.mean(pause ** 2))
 
 
-def _tiny_multi_corpus(root):
-    """Three utterances (train, validation, test) in the multi-speaker layout, with raw records."""
-    from artic_sim.corpora.vtl_corpus import write_ema
-    from artic_sim.io.audio import write_wav
-
-    for d in ("vtl", "wav", "ema", "ema_raw", "filesets", "speakers"):
-        (root / d).mkdir(parents=True)
-    rows = [("vtl00000", "jd3", "train"), ("vtl00001", "f12", "validation"), ("vtl00002", "m30", "test")]
-    rng = np.random.default_rng(0)
-    for i, (utt, spk, split) in enumerate(rows):
-        phones, durs = ["", "m", "a:", "n", ""], [0.1, 0.08, 0.2, 0.07, 0.1]
-        n = int(round(sum(durs) * 200))
-        np.savez(root / "vtl" / f"{utt}.npz", phones=np.array(phones), durations_s=np.array(durs),
-                 coils_cm=rng.normal(size=(n, 6, 3)), seed=np.int64(1), index=np.int64(i),
-                 compute_s=np.float64(1.0), duration_s=np.float64(sum(durs)), speaker=np.array(spk))
-        write_wav(root / "wav" / f"{utt}.wav", 0.1 * rng.standard_normal(int(sum(durs) * 16000)), 16000)
-        t = np.arange(n)[:, None] / 200.0
-        ema = (rng.normal(size=12) + 0.2 * np.sin(2 * np.pi * 3 * t + rng.uniform(0, 6, 12))).astype(np.float32)
-        write_ema(root / "ema" / f"{utt}.ema", None, ema_cm=ema)
-        write_ema(root / "ema_raw" / f"{utt}.ema", None, ema_cm=ema)
-    (root / "utterances.tsv").write_text("utt\tspeaker\tsplit\tgenerator\trate\tduration_s\n" + "".join(
-        f"{u}\t{s}\t{p}\trandom\t1.0000\t0.550\n" for u, s, p in rows))
-    for split, name in (("train", "trainfiles"), ("validation", "validationfiles"), ("test", "testfiles")):
-        (root / "filesets" / f"{name}.txt").write_text("".join(u + "\n" for u, _, p in rows if p == split))
-    (root / "speakers.tsv").write_text("speaker\n")
-    (root / "speakers.json").write_text("{}\n")
-    (root / "corpus.json").write_text(json.dumps({"multi": {"speakers": ["jd3", "f12", "m30"]}}) + "\n")
-
-
 @needs_festival
-def test_voices_view_keeps_each_rendition_beside_its_articulation(tmp_path):
+def test_voices_view_keeps_each_rendition_beside_its_articulation(tmp_path, tiny_multi_corpus):
     from artic_sim.corpora.corpus import open_corpus
     from artic_sim.corpora.voices_view import write_voices_view
     from artic_sim.io.audio import read_audio
 
-    root = tmp_path / "corpus"
-    _tiny_multi_corpus(root)
+    root = tiny_multi_corpus(tmp_path / "corpus")
     view = write_voices_view(root, tmp_path / "view", train_voices=("kal", "dita"), heldout_voices=("lp",))
     c = open_corpus(view)
     assert c.utterances("train") == ["vtl00000", "vtl00000_kal", "vtl00000_dita"]
@@ -136,11 +106,10 @@ def test_voices_view_keeps_each_rendition_beside_its_articulation(tmp_path):
         write_voices_view(root, view)
 
 
-def test_voices_view_refuses_a_voice_both_trained_and_held_out_and_leaves_nothing(tmp_path):
+def test_voices_view_refuses_a_voice_both_trained_and_held_out_and_leaves_nothing(tmp_path, tiny_multi_corpus):
     from artic_sim.corpora.voices_view import write_voices_view
 
-    root = tmp_path / "corpus"
-    _tiny_multi_corpus(root)
+    root = tiny_multi_corpus(tmp_path / "corpus")
     with pytest.raises(DataError, match="both trained and held out"):
         write_voices_view(root, tmp_path / "view", train_voices=("kal",), heldout_voices=("kal",))
     with pytest.raises(ArticError, match="unknown diphone voice"):
