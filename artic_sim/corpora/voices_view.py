@@ -15,7 +15,7 @@ import json
 import os
 import subprocess
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -81,10 +81,26 @@ def _link_rendition_ema(root: Path, tmp: Path, utt: str, new: str) -> None:
         os.symlink((root / folder / f"{utt}.ema").resolve(), tmp / folder / f"{new}.ema")
 
 
+def voices_of_training_utterances(utts: Sequence[str], voices: Sequence[str], per_utterance: Optional[int],
+                                  seed: int) -> dict[str, list[str]]:
+    """voice -> the training utterances it says: every one, or with ``per_utterance`` = k each
+    utterance by k voices drawn without replacement (``default_rng([seed, 9151])``)."""
+    if per_utterance is None:
+        return {v: list(utts) for v in voices}
+    if not 1 <= per_utterance <= len(voices):
+        raise DataError(f"voices per utterance must be 1 to {len(voices)}, got {per_utterance}")
+    rng = np.random.default_rng([seed, 9151])
+    drawn = [set(rng.choice(len(voices), per_utterance, replace=False).tolist()) for _ in utts]
+    return {v: [u for u, d in zip(utts, drawn) if i in d] for i, v in enumerate(voices)}
+
+
 def write_voices_view(root: PathLike, out: PathLike, train_voices: Sequence[str] = DEFAULT_TRAIN_VOICES,
-                      heldout_voices: Sequence[str] = DEFAULT_HELDOUT_VOICES, seed: int = 0) -> Path:
+                      heldout_voices: Sequence[str] = DEFAULT_HELDOUT_VOICES, seed: int = 0,
+                      per_utterance: Optional[int] = None) -> Path:
     """Write the voices view of the complete multi-speaker corpus at ``root`` into the new
-    folder ``out`` (whole or not at all)."""
+    folder ``out`` (whole or not at all). ``per_utterance``: how many training voices say each
+    training utterance (None: all of them); validation and test utterances are said by every
+    held-out voice."""
     from artic_sim.corpora.diphone_voices import voice
     from artic_sim.corpora.vtl_multi_files import read_utterances
     from artic_sim.io.atomic import atomic_dir
@@ -109,20 +125,21 @@ def write_voices_view(root: PathLike, out: PathLike, train_voices: Sequence[str]
         for folder in (*FOLDERS, "raw", "filesets"):
             (tmp / folder).mkdir()
         _link_originals(root, tmp, [r["utt"] for r in rows])
+        by_utt = {r["utt"]: r for r in rows}
+        said = voices_of_training_utterances([r["utt"] for r in rows if r["split"] == "train"], train_voices,
+                                             per_utterance, seed)
+        said.update({v: [r["utt"] for r in rows if r["split"] in ("validation", "test")] for v in heldout_voices})
         renditions = []
-        for voices, splits in ((train_voices, {"train"}), (heldout_voices, {"validation", "test"})):
-            for name in voices:
-                chosen = [r for r in rows if r["split"] in splits]
-                ids = _render_voice(root, tmp, [r["utt"] for r in chosen], name, seed)
-                for r, new in zip(chosen, ids):
-                    _link_rendition_ema(root, tmp, r["utt"], new)
-                    renditions.append(dict(r, utt=new, voice=name))
+        for name, utts in said.items():
+            for u, new in zip(utts, _render_voice(root, tmp, utts, name, seed)):
+                _link_rendition_ema(root, tmp, u, new)
+                renditions.append(dict(by_utt[u], utt=new, voice=name))
         (tmp / "raw").rmdir()
         table = [dict(r, voice="vocaltractlab") for r in rows] + renditions
         _write_tables(tmp, table)
         view = dict(manifest, voices_view_of=str(root), voices={
             "synthesiser": _festival_version(), "train": list(train_voices), "heldout": list(heldout_voices),
-            "seed": seed, "renditions": len(renditions),
+            "seed": seed, "renditions": len(renditions), "training_voices_per_utterance": per_utterance or len(train_voices),
             "rule": "festival diphone voices on each utterance's phones and durations (artic_sim.corpora.diphone_voices)"})
         (tmp / "corpus.json").write_text(json.dumps(view, indent=2) + "\n")
     return out

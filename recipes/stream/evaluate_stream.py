@@ -10,6 +10,12 @@ offline default, and the stream's per-block compute time.
 
     python recipes/stream/evaluate_stream.py --model exp/stream/tcn_causal \
         --corpus corpora/multi2 --speakers f12,f50,m60 --out recipes/stream/validation.json
+    python recipes/stream/evaluate_stream.py --model artic_sim/assets/stream_model \
+        --real ../shared/real_ema --out exp/stream_real.json
+
+With ``--real`` the utterances are real recordings and "measured" is their EMA; the r of stream
+against offline is then the agreement the stream keeps on real speech. A corpus with a voice
+column (recipes/voices) also gets that r per voice.
 """
 
 from __future__ import annotations
@@ -20,6 +26,40 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+
+class RealFolder:
+    """The real check set's layout (<source>/<utt>.npz: int16 16-kHz wav, (T, 12) cm EMA with NaN
+    where unmeasured) with the accessors this script uses; each wav is written once to a
+    temporary folder."""
+
+    def __init__(self, root):
+        import tempfile
+
+        self.files = {f"{p.parent.name}/{p.stem}": p for p in sorted(Path(root).glob("*/*.npz"))}
+        if not self.files:
+            raise SystemExit(f"error: {root}: no <source>/<utt>.npz files")
+        self.tmp = Path(tempfile.mkdtemp())
+
+    def utterances(self, split):
+        return list(self.files) if split == "test" else []
+
+    def speaker(self, u):
+        return "real"
+
+    def metadata(self, u):
+        return {"voice": "real:" + u.split("/")[0]}
+
+    def wav_path(self, u):
+        import soundfile as sf
+
+        w = self.tmp / (u.replace("/", "__") + ".wav")
+        if not w.is_file():
+            sf.write(w, np.load(self.files[u])["wav"], 16000)
+        return w
+
+    def ema_cm(self, u):
+        return np.load(self.files[u])["ema"].astype(np.float64)
 
 
 def main(argv=None) -> int:
@@ -36,21 +76,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", required=True)
     ap.add_argument("--reference", default=None, help="offline model folder (default: the bundled default)")
-    ap.add_argument("--corpus", required=True)
-    ap.add_argument("--speakers", required=True)
+    ap.add_argument("--corpus", default=None)
+    ap.add_argument("--speakers", default=None)
+    ap.add_argument("--real", default=None, help="instead of --corpus/--speakers: a folder of real recordings "
+                    "(<source>/<utt>.npz with wav and ema, as ../shared/real_ema)")
     ap.add_argument("--block-ms", type=float, default=10.0)
     ap.add_argument("--limit", type=int, default=None, help="at most this many utterances (spread)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
 
-    corpus = open_corpus(a.corpus)
-    speakers = a.speakers.split(",")
+    if (a.real is None) == (a.corpus is None or a.speakers is None):
+        ap.error("give --corpus and --speakers, or --real")
+    corpus = open_corpus(a.corpus) if a.real is None else RealFolder(a.real)
+    speakers = a.speakers.split(",") if a.real is None else ["real"]
     names = [u for s in ("train", "validation", "test") for u in corpus.utterances(s) if corpus.speaker(u) in speakers]
     if a.limit and len(names) > a.limit:
         names = [names[i] for i in np.linspace(0, len(names) - 1, a.limit).round().astype(int)]
     model, ref_model = load_model(a.model), load_model(a.reference)
     n_block = int(round(16 * a.block_ms))
-    streamed, offline, causal, measured, rs = [], [], [], [], []
+    streamed, offline, causal, measured, rs, voices = [], [], [], [], [], []
     times, cpu = Durations(), Durations()
     for i, u in enumerate(names):
         wav = corpus.wav_path(u)
@@ -67,6 +111,7 @@ def main(argv=None) -> int:
         times.merge(session.times.total)
         cpu.merge(session.times.cpu)
         rs.append(pearson(s[:t], o[:t]))
+        voices.append(corpus.metadata(u).get("voice", "vocaltractlab"))
         print(f"{i + 1}/{len(names)} {u} ({corpus.speaker(u)}): r {np.nanmean(rs[-1]):.3f}", file=sys.stderr)
     S, O, C, M = (np.concatenate(x).astype(np.float64) for x in (streamed, offline, causal, measured))
     r_pooled = pearson(S, O)
@@ -80,6 +125,8 @@ def main(argv=None) -> int:
             "mean_pooled": float(np.nanmean(r_pooled)),
             "mean_per_utterance": float(np.nanmean([np.nanmean(r) for r in rs])),
             "per_channel_pooled": dict(zip(EMA_CHANNELS, map(float, r_pooled))),
+            "mean_per_utterance_by_voice": {v: float(np.nanmean([np.nanmean(r) for r, w in zip(rs, voices) if w == v]))
+                                            for v in sorted(set(voices))},
         },
         "rmse_vs_measured_cm": {
             "stream": float(np.mean(rmse_per_channel(S, M))),

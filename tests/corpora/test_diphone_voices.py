@@ -118,3 +118,18 @@ def test_voices_view_refuses_a_voice_both_trained_and_held_out_and_leaves_nothin
     with pytest.raises(DataError, match="no corpus.json"):
         write_voices_view(root, tmp_path / "view")
     assert not (tmp_path / "view").exists()
+
+
+def test_drawn_training_voices_give_each_utterance_k_distinct_voices():
+    from artic_sim.corpora.voices_view import voices_of_training_utterances
+
+    utts = [f"vtl{i:05d}" for i in range(40)]
+    voices = ("kal", "pc", "machac", "dita")
+    assert voices_of_training_utterances(utts, voices, None, 0) == {v: utts for v in voices}
+    for k in (1, 2):
+        said = voices_of_training_utterances(utts, voices, k, 0)
+        assert all(sum(u in said[v] for v in voices) == k for u in utts)
+        assert all(said[v] for v in voices)  # every voice speaks (40 draws)
+        assert said == voices_of_training_utterances(utts, voices, k, 0)
+    with pytest.raises(DataError, match="voices per utterance must be 1 to 4"):
+        voices_of_training_utterances(utts, voices, 5, 0)
