@@ -9,8 +9,10 @@
   <geom name="upper_teeth_right" class="bone" type="capsule" size="0.004" fromto="-0.012 -0.018 0.004 -0.045 -0.026 0.004"/>
   <!-- alveolar ridge and hard palate (oral surface 48.5 mm long, vault 8.6 mm above the
        dental cervical line at z = 0.010 m): capsules of radius 3 mm whose lower surface is
-       the palate -->
-  <geom name="alveolar_ridge" class="hard" type="capsule" size="0.003" fromto="-0.0065 0 0.0125 -0.0135 0 0.0185"/>
+       the palate; the alveolar ridge (r 2 mm, 0.8.0) where VocalTractLab JD3's neutral has
+       its upper cover behind the incisor: one line from (-6.7, 6.4) to (-12.2, 13.4) mm
+       (README.md, "Dimensions") -->
+  <geom name="alveolar_ridge" class="hard" type="capsule" size="0.002" fromto="-0.00513 0 0.00764 -0.0116 0 0.0159"/>
   <geom name="palate_front" class="hard" type="capsule" size="0.003" fromto="-0.0135 0 0.0185 -0.0220 0 0.0220"/>
   <geom name="palate_vault" class="hard" type="capsule" size="0.003" fromto="-0.0220 0 0.0220 -0.0340 0 0.0230"/>
   <geom name="palate_back" class="hard" type="capsule" size="0.003" fromto="-0.0340 0 0.0230 -0.0485 0 0.0200"/>

@@ -250,7 +250,9 @@ def test_regression_residuals_match_golden():
     0.644/0.852/0.704 -> 0.639/0.878/0.759 mm, max 3.45/4.02/2.93 -> 3.66/3.99/2.97, UL/LL/LI
     mean 0.169/0.145/0.504 -> 0.158/0.136/0.502, 0 unreachable; the model-made clip (exactly
     reachable) is now fitted to 0.012 mm mean per tongue coil and LI (was 0.001: the weights'
-    bias), maxima within 0.061 mm (were 0.064).
+    bias), maxima within 0.061 mm (were 0.064). Regenerated again for model 0.8.0 (the
+    alveolar ridge lowered to JD3's, length ranges rewritten): every figure within 0.01 mm
+    (example_ema T1/T2/T3 mean 0.639/0.878/0.759 -> 0.641/0.878/0.762 mm), 0 unreachable.
     """
     import json
     import os

@@ -16,7 +16,9 @@ VocalTractLab's. Made with (the ``[corpus]`` extra)::
 The bounds hold model 0.7.0 (coil sites at 10 / 30 / 50 mm of dorsal arc from the apex and
 the soft palate where VocalTractLab's JD3 has it, models_xml/articulators/README.md, "Coil
 sites" and "Dimensions"), measured 37 unreachable frames and mean T1 T2 T3 residuals
-1.01 1.16 1.58 mm (0.6.0: 48, 1.51 1.64 2.45). Nearly every unreachable
+1.01 1.16 1.58 mm (0.6.0: 48, 1.51 1.64 2.45), and 0.8.0 (the alveolar ridge lowered to
+JD3's), measured 37 and 1.07 1.20 1.65 mm (the tip now meets the ridge in 42 frames, was 17;
+the length ranges rewritten). Nearly every unreachable
 frame is the /o:/ (frames 244-290), where JD3's tongue retracts about 2 cm: no bounded
 activation holds that (docs/physics.md, "Lab-placed tongue coils"); the bounds are a
 regression guard, not a target.
@@ -30,8 +32,8 @@ import numpy as np
 
 LAB_EMA = Path(__file__).parents[1] / "data" / "lab_placed_example_ema.npy"
 MAX_UNREACHABLE = 39  # of 407 (measured 37; 0.6.0: 48)
-MAX_MEAN_MM = {"T1": 1.1, "T2": 1.3, "T3": 1.75}  # measured 1.01 1.16 1.58
-MAX_MEAN_LIPS_JAW_MM = 0.6  # UL LL LI, measured 0.18 0.16 0.45
+MAX_MEAN_MM = {"T1": 1.1, "T2": 1.3, "T3": 1.75}  # measured 1.07 1.20 1.65 (0.7.0 with the tied weights: 1.04 1.18 1.61)
+MAX_MEAN_LIPS_JAW_MM = 0.6  # UL LL LI, measured 0.19 0.18 0.46
 
 
 def test_lab_placed_example_residuals_hold():

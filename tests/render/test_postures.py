@@ -16,11 +16,19 @@ enough to keep the jaw at occlusion, artic_sim.fit.problem.W_LIMIT); with VocalT
 own tongue vertices (T3 on the root, 8.2 cm from the apex) /i/'s dorsum is no higher than
 /a/'s (the cause the arc-length placement removes).
 
-Not met, held as strict xfails with the reason (docs/video.md, "Postures from VocalTractLab's
-targets"): /a/'s jaw at least 10 mm more open than /i/'s (JD3's own /a/ has its jaw
-2.1 deg, 4.2 mm at the lower incisor, more open than its /i/: VocalTractLab's target is not
-that posture); /s/'s tip within 2 mm of the alveolar ridge (JD3's own: 1.4 mm; the coils
-reach their targets, the model's rest tongue is further from its ridge than JD3's).
+/s/'s tongue within 2 mm of the alveolar ridge (measured 0.8 mm drawn, 1.7 mm between the
+model's capsules; JD3's own 1.4 mm; the rest 6.7 mm): met since model 0.8.0, whose ridge is
+where JD3's is (up to 0.7.0 the ridge began 3 mm higher, at a 10-mm crown's cervical line,
+and the tongue, its tip where JD3's is behind the incisor, ended 3.6 mm from it, 4.8 between
+the capsules;
+models_xml/articulators/CHANGELOG.md).
+
+Not met, held as a strict xfail with the reason (docs/video.md, "Postures from
+VocalTractLab's targets"): /a/'s jaw at least 10 mm more open than /i/'s. JD3's own /a/ has
+its jaw 2.07 deg, 4.2 mm at the lower incisor coil, more open than its /i/ (JA -4.15 vs
+-2.08 deg; its most open vowel, "o", 4.1 deg, 8.5 mm); mapped 1 cm to 1 cm (JD3's scale) the
+model follows /a/ (the lower incisor coil within 0.04 mm) and stops /i/ at occlusion (1.2 mm
+short of its target), 2.9 mm of incisal gap apart: VocalTractLab's target is not that posture.
 """
 
 import importlib.util
@@ -130,14 +138,27 @@ def test_with_vtls_own_tongue_vertices_i_is_no_higher_than_a():
     assert m["i"].dorsum_height_mm - m["a"].dorsum_height_mm < 3.0, m
 
 
-@pytest.mark.xfail(strict=True, reason="JD3's /a/ jaw is 4.2 mm more open than its /i/ (JA -4.15 vs -2.08 deg)")
+@pytest.mark.xfail(strict=True, reason="the target lacks it: JD3's /a/ jaw is 2.07 deg, 4.2 mm at its lower "
+                   "incisor coil, more open than its /i/ (JA -4.15 vs -2.08 deg), mapped 1:1; /i/ stops at occlusion")
 def test_a_opens_the_jaw_10_mm_more_than_i(measured):
     m, *_ = measured
     assert m["a"].jaw_opening_mm - m["i"].jaw_opening_mm >= 10.0, (m["a"], m["i"])
 
 
-@pytest.mark.xfail(strict=True, reason="the model's rest tongue is further from its ridge than JD3's")
 def test_s_tip_within_2_mm_of_the_alveolar_ridge(measured):
-    m, *_ = measured
+    import mujoco
+
+    from artic_sim.render.legibility import TARGET_SHAPES
+
+    m, _, _, sim, ends, art = measured
     assert m["s"].tip_ridge_mm <= 2.0, m["s"]
-    assert m["rest"].tip_ridge_mm >= 5.0
+    assert m["rest"].tip_ridge_mm >= 5.0, m["rest"]
+    # the model's capsules too (measured 1.7 mm; JD3's own tongue to its upper cover 1.4)
+    mm, d = art.mj_model, mujoco.MjData(art.mj_model)
+    d.qpos[:] = sim.qpos[ends[1 + list(TARGET_SHAPES).index("s")]]
+    mujoco.mj_forward(mm, d)
+    names = [mujoco.mj_id2name(mm, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(mm.ngeom)]
+    ridge = names.index("alveolar_ridge")
+    gap = min(mujoco.mj_geomDistance(mm, d, g, ridge, 0.05, None)
+              for g, n in enumerate(names) if n.startswith("tongue"))
+    assert gap <= 2e-3, gap
