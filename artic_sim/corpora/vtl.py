@@ -233,21 +233,26 @@ def states_at(tract: np.ndarray, times_s: np.ndarray) -> np.ndarray:
 def coils_by_lookup(tract_states_at_frames: np.ndarray) -> np.ndarray:
     """The naive reference: (F, 19) tract states -> (F, 6, 3) coils (cm) from
     ``get_surface_vertices`` on four surfaces per frame (about 4 x 12-30 ms per frame)."""
-    vtl = _vtl()
-    li = lower_incisor_vertex()
-    wanted = {c: (s, v) for c, (s, v, _) in COIL_VERTICES.items()}
-    wanted["LI"] = (LOWER_TEETH, li)
-    surfaces = sorted({s for s, _ in wanted.values()})
-    out = np.zeros((len(tract_states_at_frames), len(COILS), 3))
-    for f, state in enumerate(np.asarray(tract_states_at_frames, dtype=np.float64)):
-        verts = {s: vtl.get_surface_vertices(state, s).reshape(-1, 3) for s in surfaces}
-        for k, coil in enumerate(COILS):
-            s, v = wanted[coil]
-            out[f, k] = verts[s][v]
-    return out
+    return coils_and_tongue_rows(tract_states_at_frames)[0]
 
 
 TONGUE_ROWS, TONGUE_COLUMNS, TONGUE_MIDLINE_COLUMN = 37, 11, 5  # TONGUE vertex = row * 11 + column
+
+
+def coils_and_tongue_rows(tract_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 19) tract states -> (:func:`coils_by_lookup`'s coils (F, 6, 3), :func:`tongue_rows`
+    (F, 37, 2)), cm: each state's surfaces read once (the TONGUE surface holds T1-T3 and the
+    rows alike, and each read rebuilds the whole tract)."""
+    wanted = {c: (s, v) for c, (s, v, _) in COIL_VERTICES.items()}
+    wanted["LI"] = (LOWER_TEETH, lower_incisor_vertex())
+    surfaces = sorted({s for s, _ in wanted.values()})
+    states = np.asarray(tract_states, dtype=np.float64)
+    coils, rows = np.zeros((len(states), len(COILS), 3)), np.empty((len(states), TONGUE_ROWS, 2))
+    for f, state in enumerate(states):
+        verts = _surface_vertices(state, surfaces)
+        coils[f] = [verts[s][v] for s, v in (wanted[c] for c in COILS)]
+        rows[f] = _midline_rows(verts[TONGUE])
+    return coils, rows
 
 
 def tongue_rows(tract_states: np.ndarray) -> np.ndarray:
@@ -255,12 +260,21 @@ def tongue_rows(tract_states: np.ndarray) -> np.ndarray:
     tip -> underside: the midline column of the TONGUE surface, whose rows 30, 20 and 10 are
     VTL's own EMA vertices 335, 225 and 115. The surface, not VTL's tongue ribs: where the tip
     touches the palate the surface is pushed out of it (up to 3 mm), the ribs are not."""
-    vtl = _vtl()
     out = np.empty((len(tract_states), TONGUE_ROWS, 2))
     for f, s in enumerate(np.asarray(tract_states, dtype=np.float64)):
-        v = vtl.get_surface_vertices(np.ascontiguousarray(s), TONGUE).reshape(TONGUE_ROWS, TONGUE_COLUMNS, 3)
-        out[f] = v[:, TONGUE_MIDLINE_COLUMN, :2]
+        out[f] = _midline_rows(_surface_vertices(s, (TONGUE,))[TONGUE])
     return out
+
+
+def _surface_vertices(state: np.ndarray, surfaces) -> dict:
+    """{surface: (V, 3) vertices (cm)} of one tract state (19,) for VTL's ``surfaces``."""
+    vtl, s = _vtl(), np.ascontiguousarray(state, dtype=np.float64)
+    return {k: vtl.get_surface_vertices(s, k).reshape(-1, 3) for k in surfaces}
+
+
+def _midline_rows(tongue_vertices: np.ndarray) -> np.ndarray:
+    """The TONGUE surface's vertices (V, 3) -> its midline column (37, 2) (VTL x and y)."""
+    return tongue_vertices.reshape(TONGUE_ROWS, TONGUE_COLUMNS, 3)[:, TONGUE_MIDLINE_COLUMN, :2]
 
 
 def tongue_rows_at_frames(tract: np.ndarray, n_frames: int) -> np.ndarray:

@@ -142,11 +142,11 @@ def shape_coils(names: Sequence[str], tongue_arc_cm: Sequence[float] | None = No
 
     lib = vtl._vtl()
     states = np.array([np.asarray(lib.get_shape(n, "tract"), dtype=np.float64) for n in names])
-    coils = vtl.coils_by_lookup(states)
+    coils, rows = vtl.coils_and_tongue_rows(states)  # the TONGUE surface read once per shape
     if tongue_arc_cm is None:
         return coils
     arc, _ = rest_arc_from_apex(vtl.rest_tongue_rows())
-    return vtl.place_tongue_coils(coils, vtl.tongue_rows(states), arc, tongue_arc_cm)
+    return vtl.place_tongue_coils(coils, rows, arc, tongue_arc_cm)
 
 
 def canonical_map_of(path: PathLike, tongue_arc_cm: Sequence[float] | None, jd3_cache: dict) -> dict:

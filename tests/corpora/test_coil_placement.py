@@ -100,3 +100,23 @@ def test_vtl_placed_coils_are_on_the_surface_and_in_order(jd3_utterance):
     assert 1.5 < gap.min() and gap.max() < 2.1  # 2 cm of surface, a chord a little shorter
     behind_ul = placed[:, 0, 0] - t3[:, 0]
     assert 5.0 < behind_ul.mean() < 6.0  # real corpora: 5.3-5.8 cm behind the upper lip
+
+
+@pytest.mark.slow
+def test_placed_shape_coils_read_each_shape_once(monkeypatch):
+    """vtl_multi.shape_coils with placed coils reads each shape's TONGUE surface once (the
+    coils and the tongue rows from one read) and gives what coils_by_lookup and tongue_rows,
+    read apart, give."""
+    pytest.importorskip("vocaltractlab_cython")
+    from artic_sim.corpora import vtl, vtl_multi
+
+    vtl.use_speaker(None)
+    lib, names = vtl._vtl(), ["a", "i", "u"]
+    states = np.array([np.asarray(lib.get_shape(n, "tract"), dtype=np.float64) for n in names])
+    arc, _ = cp.rest_arc_from_apex(vtl.rest_tongue_rows())
+    apart = vtl.place_tongue_coils(vtl.coils_by_lookup(states), vtl.tongue_rows(states), arc, cp.NOMINAL_ARC_CM)
+    read, surface_vertices = [], lib.get_surface_vertices
+    monkeypatch.setattr(lib, "get_surface_vertices", lambda s, k: read.append(k) or surface_vertices(s, k))
+    placed = vtl_multi.shape_coils(names, cp.NOMINAL_ARC_CM)
+    assert read.count(vtl.TONGUE) == len(names)
+    np.testing.assert_array_equal(placed, apart)
