@@ -277,6 +277,15 @@ def _cosine_series_roots(t: np.ndarray) -> np.ndarray:
     return out
 
 
+def _lpc_frames(a: np.ndarray) -> np.ndarray:
+    """A (p + 1,) or (F, p + 1) -> (F, p + 1) float64; ValueError unless the order p is even
+    (the LSFs alternate between P's and Q's roots, p / 2 each)."""
+    a = np.atleast_2d(np.asarray(a, dtype=np.float64))
+    if a.shape[1] % 2 != 1:
+        raise ValueError("lpc_to_lsf needs an even order p (p + 1 coefficients)")
+    return a
+
+
 def lpc_to_lsf(a: np.ndarray) -> np.ndarray:
     """Minimum-phase A (F, p + 1) with a_0 = 1 and even p -> LSFs (F, p) in radians, ascending.
 
@@ -287,9 +296,7 @@ def lpc_to_lsf(a: np.ndarray) -> np.ndarray:
     """
     from artic_sim.speech.native import lpc_to_lsf_c
 
-    a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-    if a.shape[1] % 2 != 1:
-        raise ValueError("lpc_to_lsf needs an even order p (p + 1 coefficients)")
+    a = _lpc_frames(a)
     w, basis = _grid((a.shape[1] - 1) // 2)
     got = lpc_to_lsf_c(a, w, basis)
     if got is None:
@@ -302,9 +309,7 @@ def lpc_to_lsf(a: np.ndarray) -> np.ndarray:
 
 def lpc_to_lsf_numpy(a: np.ndarray) -> np.ndarray:
     """:func:`lpc_to_lsf` in numpy, vectorised over frames (the reference of the compiled one)."""
-    a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-    if a.shape[1] % 2 != 1:
-        raise ValueError("lpc_to_lsf needs an even order p (p + 1 coefficients)")
+    a = _lpc_frames(a)
     pp, qq = _symmetric_halves(a)
     out = [_cosine_series_roots(_chebyshev_series(sym)) for sym in (pp, qq)]
     return np.sort(np.concatenate(out, axis=1), axis=1)

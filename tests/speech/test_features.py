@@ -175,6 +175,17 @@ def test_lpc_to_lsf_matches_numpy_roots(rng):
     np.testing.assert_allclose(F.lpc_to_lsf(a[None])[0], ang, atol=1e-9)
 
 
+@pytest.mark.parametrize("lpc_to_lsf", [F.lpc_to_lsf, F.lpc_to_lsf_numpy])
+def test_lpc_to_lsf_takes_one_frame_and_refuses_an_odd_order(lpc_to_lsf):
+    """Both paths: one A (p + 1,) is one frame; an odd order p (an even coefficient count) is
+    a ValueError, not a wrong answer."""
+    lsf = np.linspace(0.1, 3.0, 4)
+    a = F.lsf_to_lpc(lsf[None])[0]
+    np.testing.assert_allclose(lpc_to_lsf(a), lsf[None], atol=1e-9)
+    with pytest.raises(ValueError, match="even order"):
+        lpc_to_lsf(np.r_[a, 0.0])
+
+
 def test_resampled_and_stereo_input_match_16k(rng):
     x16 = speech_like(rng, 0.6)
     from artic_sim.io.audio import resample
