@@ -44,13 +44,13 @@ compute time, which the session measures per block.
 
 from __future__ import annotations
 
-import time
 from typing import Optional
 
 import numpy as np
 
 from artic_sim.conventions import AUDIO_RATE_HZ, FRAME_RATE_HZ
 from artic_sim.errors import DataError, ModelError
+from artic_sim.stream.timing import StageClock
 
 FRAME_MS = 1000.0 / FRAME_RATE_HZ
 MAX_MERGED_BLOCKS = 50  # blocks one push takes at most while catching up
@@ -131,25 +131,20 @@ class StreamSession:
         the new frames' rows} (:func:`row_shapes`; without an articulator only "ema_cm");
         ``sink(frames)`` (e.g. the output files) runs inside the block's timing, as its
         "outputs" stage."""
-        t0, c0 = time.perf_counter(), time.thread_time()
+        clock = StageClock()  # every stage's wall-clock and CPU time, from the block's start
         hold = self.behind()
         blocks = max(1, -(-np.size(samples) // round(AUDIO_RATE_HZ * self.times.block_s)))  # a short last one counts
-        stages: dict = {}
-        cpu = {"start": c0}
-        out = self._frames_of(self.features.push(samples), stages, t0, flush=False, hold=hold, cpu=cpu)
+        out = self._frames_of(self.features.push(samples), clock, flush=False, hold=hold)
         if sink is not None:
-            t1 = time.perf_counter()
             sink(out)
-            stages["outputs"] = time.perf_counter() - t1
-            _cpu_stage(cpu, "outputs")
-        self.times.add(time.perf_counter() - t0, time.thread_time() - c0, stages, hold, blocks,
-                       cpu_stages={k: v for k, v in cpu.items() if k not in ("start", "last")})
+            clock.lap("outputs")
+        self.times.add(*clock.elapsed(), clock.wall, hold, blocks, cpu_stages=clock.cpu)
         return out
 
     def finish(self, n_frames: Optional[int] = None) -> dict:
         """The last frames (see StreamingFeatures.finish for ``n_frames``); not timed as a
         block, never held."""
-        out = self._frames_of(self.features.finish(n_frames), {}, time.perf_counter(), flush=True, hold=False)
+        out = self._frames_of(self.features.finish(n_frames), StageClock(), flush=True, hold=False)
         if self._beside is not None:
             self._beside.close()
         return out
@@ -159,33 +154,29 @@ class StreamSession:
         if self._beside is not None:
             self._beside.cancel()
 
-    def _frames_of(self, feats: np.ndarray, stages: dict, t0: float, flush: bool, hold: bool,
-                   cpu: Optional[dict] = None) -> dict:
-        t1 = time.perf_counter()
-        stages["features"] = t1 - t0
-        _cpu_stage(cpu, "features")
+    def _frames_of(self, feats: np.ndarray, clock, flush: bool, hold: bool) -> dict:
+        """The network's, the fit's and the simulation's frames of ``feats``, each stage
+        lapped on ``clock`` (a StageClock)."""
+        clock.lap("features")
         y = self.network.push(self.model.network_inputs(feats)) if len(feats) else \
             np.zeros((0, self.model.forward_network.n_out), np.float32)
         if flush:
             y = np.concatenate([y, self.network.finish()])
         ema = self.model.ema_from_targets_cm(np.asarray(self.model.output_norm.invert(y), dtype=np.float64),
                                              use_mlpg=False)
-        stages["network"] = time.perf_counter() - t1
-        _cpu_stage(cpu, "network")
+        clock.lap("network")
         out = {"ema_cm": ema}
         if self._fit is not None:
-            out.update(self._physics(ema, stages, hold, cpu))
+            out.update(self._physics(ema, clock, hold))
         self.frames += len(ema)
         return out
 
-    def _physics(self, ema: np.ndarray, stages: dict, hold: bool, cpu: Optional[dict] = None) -> dict:
-        if len(ema) == 0:
-            stages["fit"] = stages["simulation"] = 0.0
+    def _physics(self, ema: np.ndarray, clock, hold: bool) -> dict:
+        if len(ema) == 0:  # no frame: the fit and the simulation are not lapped (they count 0)
             return {k: np.zeros((0, *shape), dtype) for k, (shape, dtype) in row_shapes(self.articulator).items()
                     if k != "ema_cm"}
         if not np.all(np.isfinite(ema)):
             raise DataError(f"the inversion gave non-finite EMA near frame {self.frames}")
-        t0 = time.perf_counter()
         e = ema.astype(np.float64)
         targets = np.asarray(self.calibration.ema_to_model_m(e), dtype=np.float64)
         if hold:
@@ -194,25 +185,13 @@ class StreamSession:
         else:
             # the analytic pose only where a frame restarts (BlockFit calls it then)
             fit = self._fit.fit(targets, lambda: self._start(e), on_frame=self._beside.on_frame)
-        t1 = time.perf_counter()
-        _cpu_stage(cpu, "fit")
+        clock.lap("fit")
         sim = self._beside.take()
-        stages["fit"], stages["simulation"] = t1 - t0, time.perf_counter() - t1
-        _cpu_stage(cpu, "simulation")
+        clock.lap("simulation")
         return {"targets_m": targets, "activations": fit.activations, "qpos_fit": fit.qpos,
                 "fit_residual_mm": fit.residual_mm, "fit_held": np.full(len(e), hold),
                 "qpos": sim["qpos"], "coil_positions_m": sim["coil_positions_m"],
                 "muscle_activation": sim["muscle_activation"]}
-
-
-def _cpu_stage(cpu: Optional[dict], name: str) -> None:
-    """Into ``cpu`` (or nothing, when None): this thread's CPU time since the last stage
-    ended (or since ``cpu["start"]``) as stage ``name``."""
-    if cpu is None:
-        return
-    now = time.thread_time()
-    cpu[name] = now - cpu.get("last", cpu["start"])
-    cpu["last"] = now
 
 
 class AnalyticStart:

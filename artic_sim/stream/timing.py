@@ -21,6 +21,7 @@ and counts the late blocks (compute over the block length); the session reads
 from __future__ import annotations
 
 import math
+import time
 from typing import Optional
 
 import numpy as np
@@ -72,6 +73,34 @@ class Durations:
             return {"mean": None, "p95": None, "max": None}
         return {"mean": 1000.0 * self.sum_s / self.n, "p95": 1000.0 * self.percentile_s(95.0),
                 "max": 1000.0 * self.max_s}
+
+
+class StageClock:
+    """One push's stages timed back to back, on both clocks at the same boundaries:
+    ``lap(name)`` gives stage ``name`` the wall-clock and this thread's CPU time since the
+    previous lap (or the start), into ``wall`` and ``cpu`` ({stage: s}, a stage not lapped
+    absent); :meth:`elapsed` is the whole push so far. What :meth:`BlockTimes.add` takes."""
+
+    def __init__(self):
+        self.wall: dict = {}
+        self.cpu: dict = {}
+        self._start = self._last = _now()
+
+    def lap(self, name: str) -> None:
+        now = _now()
+        self.wall[name], self.cpu[name] = now[0] - self._last[0], now[1] - self._last[1]
+        self._last = now
+
+    def elapsed(self) -> tuple[float, float]:
+        """(wall-clock s, this thread's CPU s) since the start."""
+        now = _now()
+        return now[0] - self._start[0], now[1] - self._start[1]
+
+
+def _now() -> tuple[float, float]:
+    """(wall clock, this thread's CPU time) in s: the CPU time leaves out what other processes
+    of a shared machine held the CPU for."""
+    return time.perf_counter(), time.thread_time()
 
 
 class BlockTimes:

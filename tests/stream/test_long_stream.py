@@ -21,7 +21,7 @@ import soundfile as sf
 from artic_sim.io.incremental import NpyAppender
 from artic_sim.resources import assets_dir, examples_dir
 from artic_sim.stream.soak import speech_pcm
-from artic_sim.stream.timing import BlockTimes, Durations
+from artic_sim.stream.timing import BlockTimes, Durations, StageClock
 
 WAV = examples_dir() / "example.wav"
 CLI = [sys.executable, "-m", "artic_sim.cli.main", "stream", "--stdin-rate", "16000"]
@@ -72,6 +72,21 @@ def test_backlog_is_lindleys_recursion():
     assert s["late_blocks"] == 3 and s["max_backlog_ms"] == pytest.approx(30.0)
     assert s["max_backlog_blocks"] == 3 and s["max_delay_ms"] == pytest.approx(40.0)
     assert t.backlog_s == pytest.approx(0.030) and s["stages"]["fit"]["max"] == pytest.approx(30.0)
+
+
+def test_a_stage_clock_laps_wall_and_cpu_time_at_the_same_boundaries():
+    """Each lap is one stage on both clocks (a sleep takes wall-clock time, not the thread's
+    CPU), and the laps add up to no more than the whole."""
+    clock = StageClock()
+    time.sleep(0.02)
+    clock.lap("features")
+    sum(i * i for i in range(200_000))
+    clock.lap("network")
+    wall, cpu = clock.elapsed()
+    assert list(clock.wall) == list(clock.cpu) == ["features", "network"]
+    assert clock.wall["features"] >= 0.02 > clock.cpu["features"]
+    assert clock.cpu["network"] > 0.0
+    assert sum(clock.wall.values()) <= wall and sum(clock.cpu.values()) <= cpu
 
 
 def test_a_late_block_holds_the_posture_and_the_fit_goes_on(live_parts):
