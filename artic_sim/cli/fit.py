@@ -18,8 +18,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--solver", default="gn", choices=["gn", "ipopt"],
                         help="gn: reduced Gauss-Newton with IPOPT fallback (default, ~10x faster); "
                              "ipopt: IPOPT on the full NLP (slower, can find better local optima)")
-    parser.add_argument("--w-effort", type=float, default=1e-3, help="weight of |a|^2 (mm^2 per unit activation^2)")
-    parser.add_argument("--w-smooth", type=float, default=1e-2, help="weight of |a - a_prev|^2")
+    from artic_sim.fit.problem import TIED_SCALE, W_EFFORT, W_SMOOTH  # (no CasADi: help stays light)
+
+    tied = f"the lips' weight; the tongue and jaw get {TIED_SCALE:g} times it (default %(default)g)"
+    parser.add_argument("--w-effort", type=float, default=W_EFFORT,
+                        help=f"weight of |a|^2 (mm^2 per unit activation^2): {tied}")
+    parser.add_argument("--w-smooth", type=float, default=W_SMOOTH, help=f"weight of |a - a_prev|^2: {tied}")
     parser.add_argument("--unreachable-mm", type=float, default=5.0,
                         help="flag frames whose largest coil error exceeds this (mm)")
     parser.add_argument("--quasi-static", action="store_true",

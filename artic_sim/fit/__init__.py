@@ -10,19 +10,27 @@
 - :mod:`~artic_sim.fit.api`: the entry points; :mod:`~artic_sim.fit.result`: :class:`FitResult`, :func:`save_fit`.
 """
 
-from artic_sim.fit.api import cached_fitter, fit_activations, fit_ema, initial_postures
-from artic_sim.fit.fitter import ActivationFitter
-from artic_sim.fit.options import DEFAULT_GN_BUDGET, DEFAULT_UNREACHABLE_MM
-from artic_sim.fit.result import FitResult, save_fit
+import importlib
 
-__all__ = [
-    "ActivationFitter",
-    "DEFAULT_GN_BUDGET",
-    "DEFAULT_UNREACHABLE_MM",
-    "FitResult",
-    "cached_fitter",
-    "fit_activations",
-    "fit_ema",
-    "initial_postures",
-    "save_fit",
-]
+# the entry points, each from its module, imported on first use (PEP 562): the light modules
+# (options, problem's defaults) then import without CasADi, so `artic --help` can show them
+_EXPORTS = {
+    "ActivationFitter": "fitter",
+    "DEFAULT_GN_BUDGET": "options",
+    "DEFAULT_UNREACHABLE_MM": "options",
+    "FitResult": "result",
+    "cached_fitter": "api",
+    "fit_activations": "api",
+    "fit_ema": "api",
+    "initial_postures": "api",
+    "save_fit": "result",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    globals()[name] = value  # found directly from now on
+    return value

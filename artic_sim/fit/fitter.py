@@ -36,7 +36,7 @@ from artic_sim.fit.gauss_newton import gauss_newton_frame, newton_equilibrium
 from artic_sim.fit.native import GN_FAILURES, CompiledEquilibrium, CompiledGaussNewton
 from artic_sim.fit.nlp import FrameNLP
 from artic_sim.fit.options import DEFAULT_GN_BUDGET, DEFAULT_UNREACHABLE_MM, GaussNewtonOptions
-from artic_sim.fit.problem import M_TO_MM, XZ, FrameProblem
+from artic_sim.fit.problem import M_TO_MM, W_CONTACT, W_EFFORT, W_SMOOTH, XZ, FrameProblem
 from artic_sim.fit.result import FitResult
 from artic_sim.physics.statics import Statics
 
@@ -60,9 +60,9 @@ class ActivationFitter:
         mj_model,
         coil_site_ids: Sequence[int],
         *,
-        w_effort: float = 1e-3,
-        w_contact: float = 100.0,
-        w_smooth: float = 1e-2,
+        w_effort: float = W_EFFORT,
+        w_contact: float = W_CONTACT,
+        w_smooth: float = W_SMOOTH,
         coil_weights: Optional[Sequence[float]] = None,
         solver: str = "gn",
         max_iter: int = 30,

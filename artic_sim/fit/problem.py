@@ -31,14 +31,15 @@ cost in the reduced (Gauss-Newton) form, where the joint ranges are a penalty to
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Optional, Sequence
 
 import numpy as np
 
 from artic_sim.errors import FitError
-from artic_sim.physics.kinematics import ca
 from artic_sim.physics.muscle_activation import MuscleActivation
-from artic_sim.physics.statics import Statics
+
+if TYPE_CHECKING:  # imported where used: `artic fit --help` reads the defaults below without CasADi
+    from artic_sim.physics.statics import Statics
 
 XZ = (0, 2)  # midsagittal components of a model-frame position (x anterior, z superior)
 M_TO_MM = 1000.0
@@ -49,6 +50,12 @@ M_TO_MM = 1000.0
 # VocalTractLab's /i/ (the jaw at occlusion) failed every 6-7 frames, the restarts lost the
 # activations' continuity and the simulation ended 2-6 mm off the fit (tests/render/test_postures.py)
 W_LIMIT = 1e6
+# the default weights of the fit (FrameProblem, ActivationFitter and `artic fit` take them from
+# here): effort |a|^2 and smoothness |a - a_prev|^2 per unit activation^2, the lips' (the tongue's
+# and jaw's are TIED_SCALE times them), and contact penetration per mm^2
+W_EFFORT = 1e-3
+W_SMOOTH = 1e-2
+W_CONTACT = 100.0
 # muscles (by name prefix) whose effort and smoothness weights are TIED_SCALE times the lips':
 # the tongue's extrinsic and intrinsic muscles and the jaw's. The three tongue coils and the
 # incisor do not determine them, and the Gauss-Newton matrix along their co-contractions is
@@ -71,8 +78,8 @@ class FrameProblem:
     available (else CasADi's virtual machine evaluates them).
     """
 
-    def __init__(self, mj_model, coil_site_ids: Sequence[int], *, w_effort: float = 1e-3,
-                 w_contact: float = 100.0, w_smooth: float = 1e-2,
+    def __init__(self, mj_model, coil_site_ids: Sequence[int], *, w_effort: float = W_EFFORT,
+                 w_contact: float = W_CONTACT, w_smooth: float = W_SMOOTH,
                  coil_weights: Optional[Sequence[float]] = None, statics: Optional[Statics] = None,
                  compiled: bool = True, dynamic: bool = True, frame_rate_hz: float = 200.0,
                  activation_dynamics: bool = True):
@@ -118,6 +125,8 @@ class FrameProblem:
     def statics(self) -> Statics:
         """The CasADi statics (and kinematics) of the model, built on first use."""
         if self._statics is None:
+            from artic_sim.physics.statics import Statics
+
             self._statics = Statics(self.mj_model)
         return self._statics
 
@@ -131,6 +140,8 @@ class FrameProblem:
         springs, gravity and muscles (their force-velocity curve at the backward-difference
         velocity ``(q - q1) / h``) minus damping and inertia of the implicit-Euler step from
         the previous postures ``q1``, ``q0``; ``dynamic`` = 0 gives the static balance."""
+        from artic_sim.physics.kinematics import ca
+
         h = self.frame_period_s
         qvel = dynamic * (q - q1) / h
         dyn_force = ca.mtimes(ca.DM(self.dyn_c), q) - ca.mtimes(ca.DM(self.dyn_c1), q1) + ca.mtimes(ca.DM(self.dyn_c0), q0)

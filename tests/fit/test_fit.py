@@ -239,6 +239,28 @@ def _fit_clip(model, ema, cal):
     return fit_ema(model, ema, cal)[2]
 
 
+def test_default_weights_come_from_the_problem_module():
+    """FrameProblem, ActivationFitter and `artic fit` default to problem.W_EFFORT, W_SMOOTH
+    (the lips'; the CLI's help says the tongue and jaw get TIED_SCALE times them) and W_CONTACT."""
+    import argparse
+    import inspect
+
+    from artic_sim.cli import fit as fit_command
+    from artic_sim.fit import problem
+    from artic_sim.fit.problem import FrameProblem
+
+    weights = {"w_effort": problem.W_EFFORT, "w_smooth": problem.W_SMOOTH, "w_contact": problem.W_CONTACT}
+    for cls in (FrameProblem, ActivationFitter):
+        params = inspect.signature(cls).parameters
+        assert {k: params[k].default for k in weights} == weights, cls
+    parser = argparse.ArgumentParser()
+    fit_command.add_arguments(parser)
+    options = {a.dest: a for a in parser._actions}
+    for name in ("w_effort", "w_smooth"):
+        assert options[name].default == weights[name]
+        assert f"the tongue and jaw get {problem.TIED_SCALE:g} times it" in options[name].help
+
+
 @pytest.mark.slow
 def test_regression_residuals_match_golden():
     """Residual statistics per coil on fixed clips vs tests/data/golden_fit_residuals.json
