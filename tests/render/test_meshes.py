@@ -183,3 +183,25 @@ def test_interpolating_spline_matches_scipy(n):
     np.testing.assert_allclose(v, ref(u), atol=1e-12)
     np.testing.assert_allclose(d, ref.derivative()(u), atol=1e-12)
     np.testing.assert_allclose(interpolating_spline(x, y, x)[0], y, atol=1e-12)  # it interpolates
+
+
+def test_moving_only_posing_leaves_out_the_one_bone_surfaces():
+    """``deformable_with_normals(..., moving_only=True)`` (what a renderer asks for each
+    frame) gives None for the surfaces of one bone (drawn as rigid nodes) and, for every
+    other surface, the vertices and normals of the full posing, bit for bit."""
+    from artic_sim.articulator.model import ArticulatorModel
+
+    art = ArticulatorModel.load()
+    meshes = ArticulatorMeshes(art, anatomy="auto")
+    q = meshes.home_qpos.copy()
+    q[_jid(meshes.mj_model, meshes.mj_model.joint(0).name)] += 0.05
+    d = meshes.kinematics(q)
+    all_v, all_n = (list(a) for a in meshes.deformable_with_normals(d, q))
+    some_v, some_n = meshes.deformable_with_normals(d, q, moving_only=True)
+    bones = meshes.deformable_bones()
+    assert any(b < 0 for b in bones)  # (one-bone surfaces: VocalTractLab's teeth, palate...)
+    for k, b in enumerate(bones):
+        if b >= 0:
+            assert some_v[k] is None and some_n[k] is None
+        else:
+            assert np.array_equal(some_v[k], all_v[k]) and np.array_equal(some_n[k], all_n[k])
