@@ -154,3 +154,44 @@ def _write_tables(tmp: Path, table: list[dict]) -> None:
     (tmp / "utterances.tsv").write_text("\n".join(lines) + "\n")
     for split in SPLITS:
         (tmp / "filesets" / FILESET_NAMES[split]).write_text("".join(r["utt"] + "\n" for r in table if r["split"] == split))
+
+
+def write_phone_string_renditions(out: PathLike, n: int, voices: Sequence[str] = DEFAULT_TRAIN_VOICES,
+                                  seed: int = 0, target_duration_s: float = 2.5) -> Path:
+    """``n`` new phone strings (half random syllables, half sentence-like: the corpus's own script
+    generators) each said by one drawn voice, as ``out/wav/pstr<i>_<voice>.wav`` with
+    ``out/utterances.tsv`` (utt, generator, voice). No articulation: speech for training a model
+    to agree with another (``artic_sim.training.distill``). Whole folder or none."""
+    from artic_sim.corpora.diphone_voices import synthesise, voice, voice_segments
+    from artic_sim.corpora.vtl_script import random_script
+    from artic_sim.corpora.vtl_sentences import sentence_script
+    from artic_sim.io.atomic import atomic_dir
+    from artic_sim.io.audio import read_audio, resample, write_wav
+
+    out = Path(out)
+    if out.exists():
+        raise OutputError("already exists", out)
+    rng = np.random.default_rng([seed, 4417])
+    picks = rng.integers(len(voices), size=n)
+    with atomic_dir(out) as tmp:
+        (tmp / "wav").mkdir()
+        rows = []
+        for k, name in enumerate(voices):
+            v, jobs = voice(name), []
+            for i in np.flatnonzero(picks == k):
+                gen = "random" if i % 2 == 0 else "sentence"
+                r = np.random.default_rng([seed, int(i), 4418])
+                script = random_script(r, target_duration_s) if gen == "random" else sentence_script(r, target_duration_s)[0]
+                utt = f"pstr{int(i):05d}_{name}"
+                segs = voice_segments([p for p, _ in script], [d for _, d in script], v, r)
+                jobs.append((segs, tmp / "wav" / f"{utt}.raw.wav"))
+                rows.append((int(i), utt, gen, name))
+            synthesise(jobs, v)
+            for _, raw in jobs:
+                x, rate = read_audio(raw)
+                x = resample(np.asarray(x, np.float32), rate, AUDIO_RATE_HZ) if rate != AUDIO_RATE_HZ else x
+                write_wav(raw.with_name(raw.name.replace(".raw.wav", ".wav")), np.asarray(x, np.float32), AUDIO_RATE_HZ)
+                raw.unlink()
+        lines = ["utt\tgenerator\tvoice"] + [f"{u}\t{g}\t{v}" for _, u, g, v in sorted(rows)]
+        (tmp / "utterances.tsv").write_text("\n".join(lines) + "\n")
+    return out

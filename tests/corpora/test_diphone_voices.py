@@ -133,3 +133,20 @@ def test_drawn_training_voices_give_each_utterance_k_distinct_voices():
         assert said == voices_of_training_utterances(utts, voices, k, 0)
     with pytest.raises(DataError, match="voices per utterance must be 1 to 4"):
         voices_of_training_utterances(utts, voices, 5, 0)
+
+
+@needs_festival
+def test_phone_string_renditions_are_new_speech_by_drawn_voices(tmp_path):
+    from artic_sim.corpora.voices_view import write_phone_string_renditions
+    from artic_sim.io.audio import read_audio
+
+    out = write_phone_string_renditions(tmp_path / "strings", 4, voices=("kal", "lp"), seed=1, target_duration_s=0.8)
+    rows = [line.split("\t") for line in (out / "utterances.tsv").read_text().splitlines()[1:]]
+    assert [r[0][:9] for r in rows] == ["pstr00000", "pstr00001", "pstr00002", "pstr00003"]
+    assert {r[1] for r in rows} == {"random", "sentence"} and {r[2] for r in rows} <= {"kal", "lp"}
+    for utt, _, _ in rows:
+        x, rate = read_audio(out / "wav" / f"{utt}.wav")
+        assert rate == 16000 and 0.5 < len(x) / rate < 4.0 and np.abs(x).max() > 0.05
+    assert sorted(p.name for p in (out / "wav").iterdir()) == sorted(f"{r[0]}.wav" for r in rows)
+    with pytest.raises(OutputError, match="already exists"):
+        write_phone_string_renditions(out, 1)
