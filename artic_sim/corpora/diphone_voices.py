@@ -33,6 +33,9 @@ from artic_sim.errors import ArticError
 SILENCE = ""
 VOWELS = frozenset(vtl_script.SHORT_VOWELS + vtl_script.LONG_VOWELS + vtl_script.DIPHTHONGS)
 
+# consonants every voice's phone set writes as German SAMPA does
+SAME_SYMBOL = {ph: (ph,) for ph in ("p", "b", "t", "d", "k", "g", "f", "v", "s", "z", "m", "n", "l")}
+
 # German SAMPA -> festival "radio" phones (US English diphone voices kal and ked). Front rounded
 # vowels keep their rounding (the lips' coils), /x/ its velar place, /C/ its palatal friction.
 RADIO = {
@@ -40,9 +43,8 @@ RADIO = {
     "a": ("aa",), "Y": ("uh",), "u:": ("uw",), "aI": ("aa", "iy"), "E:": ("eh",), "y:": ("uw",),
     "aU": ("aa", "uw"), "a:": ("aa",), "e:": ("ey",), "o:": ("ow",), "OY": ("ao", "iy"), "2:": ("uh",),
     "9": ("ah",), "i:": ("iy",),
-    "p": ("p",), "b": ("b",), "t": ("t",), "d": ("d",), "k": ("k",), "g": ("g",), "f": ("f",), "v": ("v",),
-    "s": ("s",), "z": ("z",), "S": ("sh",), "Z": ("zh",), "C": ("sh",), "x": ("k",), "h": ("hh",),
-    "m": ("m",), "n": ("n",), "N": ("ng",), "l": ("l",), "R": ("r",), "j": ("y",),
+    **SAME_SYMBOL, "S": ("sh",), "Z": ("zh",), "C": ("sh",), "x": ("k",), "h": ("hh",), "N": ("ng",),
+    "R": ("r",), "j": ("y",),
     "ts": ("t", "s"), "tS": ("ch",), "pf": ("p", "f"),
 }
 # German SAMPA -> festival's Italian phones (voices lp and pc); /h/ merges into the next phone.
@@ -51,9 +53,8 @@ ITALIAN = {
     "a": ("a",), "Y": ("u",), "u:": ("u",), "aI": ("a", "i"), "E:": ("E",), "y:": ("u",),
     "aU": ("a", "u"), "a:": ("a",), "e:": ("e",), "o:": ("o",), "OY": ("O", "i"), "2:": ("o",),
     "9": ("O",), "i:": ("i",),
-    "p": ("p",), "b": ("b",), "t": ("t",), "d": ("d",), "k": ("k",), "g": ("g",), "f": ("f",), "v": ("v",),
-    "s": ("s",), "z": ("z",), "S": ("S",), "Z": ("Z",), "C": ("S",), "x": ("k",), "h": None,
-    "m": ("m",), "n": ("n",), "N": ("n",), "l": ("l",), "R": ("r",), "j": ("j",),
+    **SAME_SYMBOL, "S": ("S",), "Z": ("Z",), "C": ("S",), "x": ("k",), "h": None, "N": ("n",),
+    "R": ("r",), "j": ("j",),
     "ts": ("ts",), "tS": ("tS",), "pf": ("p", "f"),
 }
 # German SAMPA -> festival's Czech phones (voices dita and machac): Czech has /x/ and /h/.
@@ -62,9 +63,8 @@ CZECH = {
     "a": ("a",), "Y": ("u",), "u:": ("u:",), "aI": ("a", "j"), "E:": ("e:",), "y:": ("u:",),
     "aU": ("a", "u"), "a:": ("a:",), "e:": ("e:",), "o:": ("o:",), "OY": ("o", "j"), "2:": ("o:",),
     "9": ("o",), "i:": ("i:",),
-    "p": ("p",), "b": ("b",), "t": ("t",), "d": ("d",), "k": ("k",), "g": ("g",), "f": ("f",), "v": ("v",),
-    "s": ("s",), "z": ("z",), "S": ("s~",), "Z": ("z~",), "C": ("s~",), "x": ("ch",), "h": ("h",),
-    "m": ("m",), "n": ("n",), "N": ("n",), "l": ("l",), "R": ("r",), "j": ("j",),
+    **SAME_SYMBOL, "S": ("s~",), "Z": ("z~",), "C": ("s~",), "x": ("ch",), "h": ("h",), "N": ("n",),
+    "R": ("r",), "j": ("j",),
     "ts": ("c",), "tS": ("c~",), "pf": ("p", "f"),
 }
 # the first part's share of a phone split in two (a stop before its release's friction; a diphthong)

@@ -38,26 +38,40 @@ def _fit_length(x: np.ndarray, n: int) -> np.ndarray:
     return x[:n] if len(x) >= n else np.concatenate([x, np.zeros(n - len(x), x.dtype)])
 
 
-def _render_voice(root: Path, tmp: Path, utts: list, voice_name: str, seed: int) -> list[str]:
-    """Every utterance of ``utts`` said by one voice into ``tmp/wav``; returns the new ids."""
-    from artic_sim.corpora.diphone_voices import synthesise, voice, voice_segments
-    from artic_sim.corpora.vtl_corpus import read_raw
+def say_at_16k(v, jobs: list[tuple[list, Path, Optional[int]]]) -> None:
+    """Each (segments, wav path, samples) job said by voice ``v`` and written as a 16-kHz wav at
+    its path, cut or zero-padded to ``samples`` where given (festival writes its voice's own rate
+    and runs its last pause a few ms past the requested durations)."""
+    from artic_sim.corpora.diphone_voices import synthesise
     from artic_sim.io.audio import read_audio, resample, write_wav
 
+    raws = [wav.with_name(wav.stem + ".raw.wav") for _, wav, _ in jobs]
+    synthesise([(segs, raw) for (segs, _, _), raw in zip(jobs, raws)], v)
+    for (_, wav, n), raw in zip(jobs, raws):
+        x, rate = read_audio(raw)
+        x = np.asarray(resample(np.asarray(x, np.float32), rate, AUDIO_RATE_HZ) if rate != AUDIO_RATE_HZ else x,
+                       np.float32)
+        write_wav(wav, x if n is None else _fit_length(x, n), AUDIO_RATE_HZ)
+        raw.unlink()
+
+
+def _render_voice(root: Path, tmp: Path, utts: list, voice_name: str, seed: int) -> list[str]:
+    """Every utterance of ``utts`` said by one voice into ``tmp/wav``, as long as its own wav;
+    returns the new ids."""
+    import soundfile as sf
+
+    from artic_sim.corpora.diphone_voices import voice, voice_segments
+    from artic_sim.corpora.vtl_corpus import read_raw
+
     v = voice(voice_name)
-    jobs, ids, lengths = [], [], []
+    jobs, ids = [], []
     for u in utts:
         rec = read_raw(root / "vtl" / f"{u}.npz")
         rng = np.random.default_rng([seed, int(u[3:]), sum(map(ord, voice_name))])
-        jobs.append((voice_segments(rec["phones"], rec["durations_s"], v, rng), tmp / "raw" / f"{u}_{voice_name}.wav"))
         ids.append(rendition_id(u, voice_name))
-        lengths.append(len(read_audio(root / "wav" / f"{u}.wav")[0]))
-    synthesise(jobs, v)
-    for (_, raw), new, n in zip(jobs, ids, lengths):
-        x, rate = read_audio(raw)
-        x = resample(np.asarray(x, np.float32), rate, AUDIO_RATE_HZ) if rate != AUDIO_RATE_HZ else x
-        write_wav(tmp / "wav" / f"{new}.wav", _fit_length(np.asarray(x, np.float32), n), AUDIO_RATE_HZ)
-        raw.unlink()
+        jobs.append((voice_segments(rec["phones"], rec["durations_s"], v, rng), tmp / "wav" / f"{ids[-1]}.wav",
+                     sf.info(str(root / "wav" / f"{u}.wav")).frames))
+    say_at_16k(v, jobs)
     return ids
 
 
@@ -122,7 +136,7 @@ def write_voices_view(root: PathLike, out: PathLike, train_voices: Sequence[str]
     with atomic_dir(out) as tmp:
         for name in LINKED:
             os.symlink(root / name, tmp / name)
-        for folder in (*FOLDERS, "raw", "filesets"):
+        for folder in (*FOLDERS, "filesets"):
             (tmp / folder).mkdir()
         _link_originals(root, tmp, [r["utt"] for r in rows])
         by_utt = {r["utt"]: r for r in rows}
@@ -134,7 +148,6 @@ def write_voices_view(root: PathLike, out: PathLike, train_voices: Sequence[str]
             for u, new in zip(utts, _render_voice(root, tmp, utts, name, seed)):
                 _link_rendition_ema(root, tmp, u, new)
                 renditions.append(dict(by_utt[u], utt=new, voice=name))
-        (tmp / "raw").rmdir()
         table = [dict(r, voice="vocaltractlab") for r in rows] + renditions
         _write_tables(tmp, table)
         view = dict(manifest, voices_view_of=str(root), voices={
@@ -162,11 +175,10 @@ def write_phone_string_renditions(out: PathLike, n: int, voices: Sequence[str] =
     generators) each said by one drawn voice, as ``out/wav/pstr<i>_<voice>.wav`` with
     ``out/utterances.tsv`` (utt, generator, voice). No articulation: speech for training a model
     to agree with another (``artic_sim.training.distill``). Whole folder or none."""
-    from artic_sim.corpora.diphone_voices import synthesise, voice, voice_segments
+    from artic_sim.corpora.diphone_voices import voice, voice_segments
     from artic_sim.corpora.vtl_script import random_script
     from artic_sim.corpora.vtl_sentences import sentence_script
     from artic_sim.io.atomic import atomic_dir
-    from artic_sim.io.audio import read_audio, resample, write_wav
 
     out = Path(out)
     if out.exists():
@@ -184,14 +196,9 @@ def write_phone_string_renditions(out: PathLike, n: int, voices: Sequence[str] =
                 script = random_script(r, target_duration_s) if gen == "random" else sentence_script(r, target_duration_s)[0]
                 utt = f"pstr{int(i):05d}_{name}"
                 segs = voice_segments([p for p, _ in script], [d for _, d in script], v, r)
-                jobs.append((segs, tmp / "wav" / f"{utt}.raw.wav"))
+                jobs.append((segs, tmp / "wav" / f"{utt}.wav", None))
                 rows.append((int(i), utt, gen, name))
-            synthesise(jobs, v)
-            for _, raw in jobs:
-                x, rate = read_audio(raw)
-                x = resample(np.asarray(x, np.float32), rate, AUDIO_RATE_HZ) if rate != AUDIO_RATE_HZ else x
-                write_wav(raw.with_name(raw.name.replace(".raw.wav", ".wav")), np.asarray(x, np.float32), AUDIO_RATE_HZ)
-                raw.unlink()
+            say_at_16k(v, jobs)
         lines = ["utt\tgenerator\tvoice"] + [f"{u}\t{g}\t{v}" for _, u, g, v in sorted(rows)]
         (tmp / "utterances.tsv").write_text("\n".join(lines) + "\n")
     return out

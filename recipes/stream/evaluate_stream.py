@@ -29,37 +29,44 @@ import numpy as np
 
 
 class RealFolder:
-    """The real check set's layout (<source>/<utt>.npz: int16 16-kHz wav, (T, 12) cm EMA with NaN
-    where unmeasured) with the accessors this script uses; each wav is written once to a
-    temporary folder."""
+    """Real recordings (a folder ``artic_sim.corpora.readers.open_corpus`` reads: the real check
+    set's .npz layout, MOCHA, Haskins, ...) with the accessors this script uses; each
+    recording's audio is written once as a wav in a temporary folder, for the stream to read."""
 
     def __init__(self, root):
         import tempfile
 
-        self.files = {f"{p.parent.name}/{p.stem}": p for p in sorted(Path(root).glob("*/*.npz"))}
-        if not self.files:
-            raise SystemExit(f"error: {root}: no <source>/<utt>.npz files")
+        from artic_sim.corpora.readers import open_corpus as open_recordings
+
+        self.recordings = open_recordings(root)
         self.tmp = Path(tempfile.mkdtemp())
+        self._last = None  # (id, Recording): each utterance's accessors come one after another
+
+    def _load(self, u):
+        if self._last is None or self._last[0] != u:
+            self._last = (u, self.recordings.load(u))
+        return self._last[1]
 
     def utterances(self, split):
-        return list(self.files) if split == "test" else []
+        return self.recordings.ids() if split == "test" else []
 
     def speaker(self, u):
         return "real"
 
     def metadata(self, u):
-        return {"voice": "real:" + u.split("/")[0]}
+        return {"voice": "real:" + (self._load(u).source or u.split("/")[0])}
 
     def wav_path(self, u):
-        import soundfile as sf
+        from artic_sim.io.audio import write_wav
 
         w = self.tmp / (u.replace("/", "__") + ".wav")
         if not w.is_file():
-            sf.write(w, np.load(self.files[u])["wav"], 16000)
+            rec = self._load(u)
+            write_wav(w, rec.samples, rec.rate_hz)
         return w
 
     def ema_cm(self, u):
-        return np.load(self.files[u])["ema"].astype(np.float64)
+        return self._load(u).ema_cm.astype(np.float64)
 
 
 def main(argv=None) -> int:

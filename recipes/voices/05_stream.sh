@@ -25,7 +25,9 @@ for split in validation:f12,f50,m60 test:m30,m08,f35; do
   python3 recipes/stream/evaluate_stream.py --model "$EXP/stream_distill" --corpus "$VIEW" --speakers "${split#*:}" \
     --out "$EXP/stream_${split%%:*}_distill.json" > /dev/null
 done
-[[ -d "$REAL" ]] && python3 recipes/stream/evaluate_stream.py --model "$EXP/stream_distill" --real "$REAL" \
-  --out "$EXP/stream_real_distill.json" > /dev/null
+if [[ -d "$REAL" ]]; then  # (a bare `[[ ]] && ...` as the last command would exit 1 without the folder)
+  python3 recipes/stream/evaluate_stream.py --model "$EXP/stream_distill" --real "$REAL" \
+    --out "$EXP/stream_real_distill.json" > /dev/null
+fi
 # to ship it: copy config.json and model.safetensors into artic_sim/assets/stream_model (calibration.json stays:
 # the network predicts in the same frame as the offline default it learnt from)

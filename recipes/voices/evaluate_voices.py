@@ -20,14 +20,14 @@ def per_voice_r(model, corpus, names: list[str]) -> dict:
     """{voice: (mean r, per-channel mean r)} over the named utterances."""
     from artic_sim.conventions import EMA_CHANNELS
     from artic_sim.corpora.corpus import aligned_utterance
+    from artic_sim.evaluation.metrics import pearson
 
     by_voice: dict = {}
     for u in names:
         feats, ema = aligned_utterance(corpus, u)
         pred = model.predict_ema_cm(feats)
         n = min(len(pred), len(ema))
-        r = [float(np.corrcoef(pred[:n, c], ema[:n, c])[0, 1]) for c in range(ema.shape[1])]
-        by_voice.setdefault(corpus.metadata(u).get("voice", "vocaltractlab"), []).append(r)
+        by_voice.setdefault(corpus.metadata(u).get("voice", "vocaltractlab"), []).append(pearson(pred[:n], ema[:n]))
     return {v: {"utterances": len(rs), "mean_r": round(float(np.nanmean(rs)), 4),
                 "per_channel": dict(zip(EMA_CHANNELS, np.round(np.nanmean(rs, axis=0), 4).tolist()))}
             for v, rs in sorted(by_voice.items())}
